@@ -1,0 +1,1 @@
+//! (module `metrics`: see the issue that builds it; filled in by its own change)

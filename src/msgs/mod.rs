@@ -1,0 +1,1 @@
+//! (module `msgs`: see the issue that builds it; filled in by its own change)
