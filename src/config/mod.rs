@@ -1,1 +1,5 @@
-//! (module `config`: see the issue that builds it; filled in by its own change)
+//! The node's parameters (a ROS 2 parameters file) and their validation.
+
+mod param_error;
+
+pub use param_error::ParamError;

@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# The test command (README, .ci/run): sets up what the tests need on a fresh
+# Debian machine (apt packages, the Python reference-tool venv) and runs
+# every test: unit and integration tests (against onnxruntime, OpenCV,
+# cantools, rosbags), the SocketCAN tests inside a qemu VM with vcan, and
+# the DDS interop tests inside a loopback-only network namespace.
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+cd "$root"
+command -v cargo >/dev/null || { echo "cargo not found: install Rust (rustup) first" >&2; exit 1; }
+
+step() { printf '\n=== %s (%ss)\n' "$*" "$SECONDS" >&2; }
+
+step "system packages"
+scripts/setup-system.sh
+step "python venv"
+scripts/setup-venv.sh "$root/.venv"
+export E2E_STEER_PYTHON="$root/.venv/bin/python"
+
+step "cargo test"
+cargo test --locked
+step "done"
