@@ -1,0 +1,232 @@
+//! The single camera slot: the camera side writes only the newest frame,
+//! the inference side takes it. A frame that is overwritten before it was
+//! taken is counted as dropped ("not newest"); nothing ever queues.
+//!
+//! Buffers are swapped, not allocated: the taker hands its previous buffer
+//! back, so in steady state no frame allocates.
+
+/// The payload kind, parsed once on arrival so the slot holds no strings.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PayloadKind {
+    /// `sensor_msgs/CompressedImage`; `format` as the camera sent it,
+    /// reduced to the codec (`jpeg` or `png`).
+    Compressed { codec: CompressedCodec },
+    /// `sensor_msgs/Image`.
+    Raw {
+        width: u32,
+        height: u32,
+        step: u32,
+        encoding: RawEncoding,
+    },
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CompressedCodec {
+    Jpeg,
+    Png,
+}
+
+impl CompressedCodec {
+    /// Parses ROS `format` strings: `jpeg`, `png`, `bgr8; jpeg compressed bgr8`, ...
+    pub fn parse(format: &str) -> Option<Self> {
+        let f = format.to_ascii_lowercase();
+        if f.contains("jpeg") || f.contains("jpg") {
+            Some(Self::Jpeg)
+        } else if f.contains("png") {
+            Some(Self::Png)
+        } else {
+            None
+        }
+    }
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Jpeg => "jpeg",
+            Self::Png => "png",
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RawEncoding {
+    Rgb8,
+    Bgr8,
+    Rgba8,
+    Bgra8,
+}
+
+impl RawEncoding {
+    pub fn parse(encoding: &str) -> Option<Self> {
+        match encoding {
+            "rgb8" => Some(Self::Rgb8),
+            "bgr8" => Some(Self::Bgr8),
+            "rgba8" => Some(Self::Rgba8),
+            "bgra8" => Some(Self::Bgra8),
+            _ => None,
+        }
+    }
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Rgb8 => "rgb8",
+            Self::Bgr8 => "bgr8",
+            Self::Rgba8 => "rgba8",
+            Self::Bgra8 => "bgra8",
+        }
+    }
+}
+
+/// What is known about a frame besides its bytes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FrameMeta {
+    /// Arrival order, from 0.
+    pub seq: u64,
+    /// The header stamp (camera exposure time), ns on the node's ROS clock.
+    pub stamp_ns: u64,
+    /// When the node received it, ns on the same clock.
+    pub recv_ns: u64,
+    pub kind: PayloadKind,
+}
+
+/// A frame taken out of the slot. Reuse one `Frame` for every take.
+#[derive(Debug, Default)]
+pub struct Frame {
+    pub meta: Option<FrameMeta>,
+    pub data: Vec<u8>,
+}
+
+/// Counters of the slot.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SlotStats {
+    pub received: u64,
+    /// Overwritten before inference took them.
+    pub not_newest: u64,
+    pub taken: u64,
+}
+
+/// The slot itself. Wrap it in a `Mutex` to share it between the camera
+/// callback and the inference loop; both hold the lock only for a copy or
+/// a swap.
+#[derive(Debug, Default)]
+pub struct FrameSlot {
+    pending: Option<FrameMeta>,
+    buf: Vec<u8>,
+    stats: SlotStats,
+    next_seq: u64,
+    last_recv_ns: Option<u64>,
+}
+
+impl FrameSlot {
+    /// A slot whose buffer already holds `capacity` bytes (a camera frame).
+    pub fn with_capacity(capacity: usize) -> Self {
+        Self {
+            buf: Vec::with_capacity(capacity),
+            ..Self::default()
+        }
+    }
+
+    /// Stores the newest frame, replacing any frame not yet taken.
+    pub fn put(&mut self, stamp_ns: u64, recv_ns: u64, kind: PayloadKind, data: &[u8]) -> u64 {
+        if self.pending.is_some() {
+            self.stats.not_newest += 1;
+        }
+        self.buf.clear();
+        self.buf.extend_from_slice(data);
+        let seq = self.next_seq;
+        self.next_seq += 1;
+        self.pending = Some(FrameMeta {
+            seq,
+            stamp_ns,
+            recv_ns,
+            kind,
+        });
+        self.stats.received += 1;
+        self.last_recv_ns = Some(recv_ns);
+        seq
+    }
+
+    /// Moves the newest frame into `out` (swapping buffers); `false` when
+    /// no new frame arrived since the last take.
+    pub fn take_into(&mut self, out: &mut Frame) -> bool {
+        match self.pending.take() {
+            Some(meta) => {
+                std::mem::swap(&mut self.buf, &mut out.data);
+                out.meta = Some(meta);
+                self.stats.taken += 1;
+                true
+            }
+            None => false,
+        }
+    }
+
+    pub fn stats(&self) -> SlotStats {
+        self.stats
+    }
+
+    /// When the last frame arrived (for the camera watchdog).
+    pub fn last_recv_ns(&self) -> Option<u64> {
+        self.last_recv_ns
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const JPEG: PayloadKind = PayloadKind::Compressed {
+        codec: CompressedCodec::Jpeg,
+    };
+
+    #[test]
+    fn only_the_newest_frame_is_taken_and_overwrites_are_counted() {
+        let mut slot = FrameSlot::default();
+        let mut f = Frame::default();
+        assert!(!slot.take_into(&mut f));
+        slot.put(1, 10, JPEG, &[1]);
+        slot.put(2, 20, JPEG, &[2, 2]);
+        slot.put(3, 30, JPEG, &[3, 3, 3]);
+        assert!(slot.take_into(&mut f));
+        assert_eq!(f.data, vec![3, 3, 3]);
+        assert_eq!(f.meta.unwrap().stamp_ns, 3);
+        assert_eq!(f.meta.unwrap().seq, 2);
+        assert!(!slot.take_into(&mut f), "a frame is taken once");
+        assert_eq!(
+            slot.stats(),
+            SlotStats {
+                received: 3,
+                not_newest: 2,
+                taken: 1
+            }
+        );
+    }
+
+    #[test]
+    fn steady_state_reuses_buffers() {
+        let mut slot = FrameSlot::with_capacity(1024);
+        let mut f = Frame {
+            meta: None,
+            data: Vec::with_capacity(1024),
+        };
+        let payload = [7u8; 1000];
+        let mut ptrs = std::collections::HashSet::new();
+        for i in 0..10 {
+            slot.put(i, i, JPEG, &payload);
+            assert!(slot.take_into(&mut f));
+            ptrs.insert(f.data.as_ptr() as usize);
+        }
+        assert_eq!(ptrs.len(), 2, "two buffers ping-pong, no new allocation");
+    }
+
+    #[test]
+    fn format_strings_are_parsed() {
+        assert_eq!(CompressedCodec::parse("jpeg"), Some(CompressedCodec::Jpeg));
+        assert_eq!(
+            CompressedCodec::parse("bgr8; jpeg compressed bgr8"),
+            Some(CompressedCodec::Jpeg)
+        );
+        assert_eq!(CompressedCodec::parse("png"), Some(CompressedCodec::Png));
+        assert_eq!(CompressedCodec::parse("h264"), None);
+        assert_eq!(RawEncoding::parse("bgra8"), Some(RawEncoding::Bgra8));
+        assert_eq!(RawEncoding::parse("mono8"), None);
+    }
+}
