@@ -1,1 +1,12 @@
-//! (module `pacmod`: see the issue that builds it; filled in by its own change)
+//! PACMod 3 drive-by-wire, pure core (sans-IO: no sockets, no clock, no
+//! threads; time is `now_ns`):
+//!
+//! - [`messages`]: typed messages in SI units;
+//! - [`codec`]: DBC-version-parameterised bit packing (checked against
+//!   Python `cantools` in `tests/cantools_codec.rs`).
+
+pub mod codec;
+pub mod messages;
+
+pub use codec::{Codec, DbcVersion, DecodeError, EncodeStats};
+pub use messages::*;
