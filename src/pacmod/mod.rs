@@ -3,10 +3,30 @@
 //!
 //! - [`messages`]: typed messages in SI units;
 //! - [`codec`]: DBC-version-parameterised bit packing (checked against
-//!   Python `cantools` in `tests/cantools_codec.rs`).
+//!   Python `cantools` in `tests/cantools_codec.rs`);
+//! - [`scheduler`]: 30 Hz re-send of every command in use, frame spacing,
+//!   position slew limit;
+//! - [`engagement`]: states, transition causes, events;
+//! - [`intervention`]: safety-driver takeover detection and its record;
+//! - [`controller`]: [`PacmodController`], the one object the node drives;
+//! - [`params`]: [`PacmodParams`], the `pacmod:` parameter section;
+//! - [`log`]: [`InterventionLog`], the durable JSON-lines log (file I/O: an
+//!   adapter, kept apart);
+//! - [`sim`]: [`PacmodSim`], a simulated PACMod speaking the same frames.
 
 pub mod codec;
+pub mod controller;
+pub mod engagement;
+pub mod intervention;
 pub mod messages;
+pub mod params;
+pub mod scheduler;
 
 pub use codec::{Codec, DbcVersion, DecodeError, EncodeStats};
+pub use controller::{PacmodController, PacmodCounters};
+pub use engagement::{
+    DisengageRequest, EngageRejected, EngagementState, PacmodEvent, ReportSource, TransitionCause,
+};
+pub use intervention::{InterventionCause, InterventionRecord};
 pub use messages::*;
+pub use params::{InvalidParam, PacmodParams};
