@@ -1,0 +1,296 @@
+//! The async loop that runs a sans-IO CAN endpoint (the node's PACMod
+//! controller, the simulated PACMod) on any [`CanBus`].
+//!
+//! The endpoint never sees a socket or a clock: the driver feeds it
+//! received frames, bus events, user inputs and the time, asks it for the
+//! frames it wants sent (`poll_transmit`) and its outputs (`poll_output`),
+//! and sleeps until its `next_deadline`. Node, HIL harness and simulator
+//! share this one loop.
+
+use super::bus::{BusEvent, CanBus, SendError};
+use super::clock::Clock;
+use super::frame::{CanFrame, TimedFrame};
+use std::future::Future;
+use tokio::sync::mpsc;
+
+/// A sans-IO protocol endpoint on a CAN bus.
+pub trait Endpoint {
+    /// Commands from the application (setpoints, engage requests, fault
+    /// injections ...).
+    type Input: Send;
+    /// What the endpoint reports (transitions, interventions ...).
+    type Output: Send;
+
+    /// A data frame arrived (its `t_ns` is the receive time; `now_ns` the
+    /// time it is handled).
+    fn handle_frame(&mut self, frame: &TimedFrame, now_ns: u64);
+    /// A non-frame bus event (error frame, interface down/up).
+    fn handle_bus_event(&mut self, _event: &BusEvent, _now_ns: u64) {}
+    /// An application input.
+    fn handle_input(&mut self, _input: Self::Input, _now_ns: u64) {}
+    /// Called whenever time may have passed a deadline.
+    fn handle_timeout(&mut self, now_ns: u64);
+    /// The next frame due at `now_ns`, if any; called until `None`.
+    fn poll_transmit(&mut self, now_ns: u64) -> Option<CanFrame>;
+    /// The bus refused a frame `poll_transmit` gave.
+    fn handle_send_error(&mut self, _error: SendError, _now_ns: u64) {}
+    /// The next output, if any; called until `None`.
+    fn poll_output(&mut self) -> Option<Self::Output> {
+        None
+    }
+    /// When `handle_timeout` should next be called (`None`: no timer).
+    fn next_deadline(&self) -> Option<u64>;
+}
+
+/// Why [`drive`] returned.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DriveEnd {
+    /// The stop future completed.
+    Stopped,
+    /// The bus closed for good.
+    BusClosed,
+}
+
+/// Counters of one [`drive`] run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct DriveReport {
+    pub end: DriveEnd,
+    pub frames_in: u64,
+    pub frames_out: u64,
+    pub bus_events: u64,
+    pub send_errors: u64,
+    pub inputs: u64,
+    pub outputs: u64,
+    /// Outputs dropped because the output channel was full or closed.
+    pub outputs_dropped: u64,
+}
+
+/// Channels between the application and a driven endpoint (both optional).
+pub struct DriveIo<I, O> {
+    pub inputs: Option<mpsc::Receiver<I>>,
+    pub outputs: Option<mpsc::Sender<O>>,
+}
+
+impl<I, O> Default for DriveIo<I, O> {
+    fn default() -> Self {
+        Self { inputs: None, outputs: None }
+    }
+}
+
+/// Runs `ep` on `bus` until `stop` completes or the bus closes.
+pub async fn drive<B, E, C, S>(
+    bus: &mut B,
+    ep: &mut E,
+    clock: &C,
+    mut io: DriveIo<E::Input, E::Output>,
+    stop: S,
+) -> DriveReport
+where
+    B: CanBus,
+    E: Endpoint,
+    C: Clock,
+    S: Future<Output = ()>,
+{
+    let mut r = DriveReport {
+        end: DriveEnd::Stopped,
+        frames_in: 0,
+        frames_out: 0,
+        bus_events: 0,
+        send_errors: 0,
+        inputs: 0,
+        outputs: 0,
+        outputs_dropped: 0,
+    };
+    tokio::pin!(stop);
+    let mut inputs_open = io.inputs.is_some();
+    loop {
+        let now = clock.now_ns();
+        if ep.next_deadline().is_some_and(|d| d <= now) {
+            ep.handle_timeout(now);
+        }
+        flush(bus, ep, now, &mut io.outputs, &mut r);
+        let deadline = ep.next_deadline();
+        let sleep_at = deadline.map(|d| clock.instant_at(d));
+        tokio::select! {
+            biased;
+            _ = &mut stop => {
+                r.end = DriveEnd::Stopped;
+                return r;
+            }
+            ev = bus.recv() => {
+                let now = clock.now_ns();
+                match ev {
+                    None => {
+                        r.end = DriveEnd::BusClosed;
+                        return r;
+                    }
+                    Some(BusEvent::Frame(f)) => {
+                        r.frames_in += 1;
+                        ep.handle_frame(&f, now);
+                    }
+                    Some(other) => {
+                        r.bus_events += 1;
+                        ep.handle_bus_event(&other, now);
+                    }
+                }
+            }
+            input = recv_opt(&mut io.inputs), if inputs_open => match input {
+                Some(i) => {
+                    r.inputs += 1;
+                    ep.handle_input(i, clock.now_ns());
+                }
+                None => inputs_open = false,
+            },
+            _ = sleep_opt(sleep_at) => {}
+        }
+    }
+}
+
+fn flush<B: CanBus, E: Endpoint>(
+    bus: &B,
+    ep: &mut E,
+    now: u64,
+    outputs: &mut Option<mpsc::Sender<E::Output>>,
+    r: &mut DriveReport,
+) {
+    while let Some(f) = ep.poll_transmit(now) {
+        match bus.send(f) {
+            Ok(()) => r.frames_out += 1,
+            Err(e) => {
+                r.send_errors += 1;
+                ep.handle_send_error(e, now);
+            }
+        }
+    }
+    while let Some(o) = ep.poll_output() {
+        r.outputs += 1;
+        match outputs {
+            Some(tx) => {
+                if tx.try_send(o).is_err() {
+                    r.outputs_dropped += 1;
+                }
+            }
+            None => r.outputs_dropped += 1,
+        }
+    }
+}
+
+async fn recv_opt<T>(rx: &mut Option<mpsc::Receiver<T>>) -> Option<T> {
+    match rx {
+        Some(rx) => rx.recv().await,
+        None => std::future::pending().await,
+    }
+}
+
+async fn sleep_opt(at: Option<tokio::time::Instant>) {
+    match at {
+        Some(at) => tokio::time::sleep_until(at).await,
+        None => std::future::pending().await,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::can::clock::MonotonicClock;
+    use crate::can::inproc::InProcHub;
+    use std::time::Duration;
+
+    /// Sends a counter frame every 10 ms; echoes inputs as outputs; counts
+    /// received frames.
+    struct Ticker {
+        period_ns: u64,
+        next_ns: Option<u64>,
+        due: bool,
+        seq: u8,
+        heard: Vec<TimedFrame>,
+        out: Vec<u32>,
+        events: u32,
+    }
+
+    impl Endpoint for Ticker {
+        type Input = u32;
+        type Output = u32;
+        fn handle_frame(&mut self, frame: &TimedFrame, _now_ns: u64) {
+            self.heard.push(*frame);
+        }
+        fn handle_bus_event(&mut self, _event: &BusEvent, _now_ns: u64) {
+            self.events += 1;
+        }
+        fn handle_input(&mut self, input: u32, _now_ns: u64) {
+            self.out.push(input * 2);
+        }
+        fn handle_timeout(&mut self, now_ns: u64) {
+            match self.next_ns {
+                None => self.next_ns = Some(now_ns + self.period_ns),
+                Some(n) if now_ns >= n => {
+                    self.due = true;
+                    self.next_ns = Some(n + self.period_ns);
+                }
+                _ => {}
+            }
+        }
+        fn poll_transmit(&mut self, _now_ns: u64) -> Option<CanFrame> {
+            if !self.due {
+                return None;
+            }
+            self.due = false;
+            self.seq = self.seq.wrapping_add(1);
+            Some(CanFrame::new(0x100, [self.seq; 8]))
+        }
+        fn poll_output(&mut self) -> Option<u32> {
+            self.out.pop()
+        }
+        fn next_deadline(&self) -> Option<u64> {
+            Some(self.next_ns.unwrap_or(0))
+        }
+    }
+
+    fn ticker() -> Ticker {
+        Ticker { period_ns: 10_000_000, next_ns: None, due: false, seq: 0, heard: vec![], out: vec![], events: 0 }
+    }
+
+    #[tokio::test]
+    async fn two_endpoints_exchange_frames_on_schedule_and_io_flows() {
+        let hub = InProcHub::new(MonotonicClock);
+        let mut bus_a = hub.endpoint(64);
+        let mut bus_b = hub.endpoint(64);
+        let mut a = ticker();
+        let mut b = ticker();
+        let (in_tx, in_rx) = mpsc::channel(4);
+        let (out_tx, mut out_rx) = mpsc::channel(4);
+        in_tx.send(21).await.unwrap();
+        let stop = tokio::time::sleep(Duration::from_millis(205));
+        let stop_b = tokio::time::sleep(Duration::from_millis(205));
+        let (ra, rb) = tokio::join!(
+            drive(&mut bus_a, &mut a, &MonotonicClock, DriveIo { inputs: Some(in_rx), outputs: Some(out_tx) }, stop),
+            drive(&mut bus_b, &mut b, &MonotonicClock, DriveIo::default(), stop_b),
+        );
+        assert_eq!(ra.end, DriveEnd::Stopped);
+        // 20 periods of 10 ms in 205 ms, allow scheduling slack
+        assert!((17..=21).contains(&ra.frames_out), "{ra:?}");
+        assert!((17..=21).contains(&rb.frames_out), "{rb:?}");
+        assert_eq!(ra.frames_in, rb.frames_out);
+        assert_eq!(b.heard.len() as u64, ra.frames_out);
+        // frames arrive in order
+        for (i, f) in b.heard.iter().enumerate() {
+            assert_eq!(f.frame.data[0], (i + 1) as u8);
+        }
+        assert_eq!(ra.inputs, 1);
+        assert_eq!(out_rx.recv().await, Some(42));
+        assert_eq!(rb.outputs_dropped, 0);
+    }
+
+    #[tokio::test]
+    async fn bus_events_reach_the_endpoint_and_send_errors_are_counted() {
+        let hub = InProcHub::new(MonotonicClock);
+        let mut bus_a = hub.endpoint(64);
+        bus_a.inject_down(true);
+        let mut a = ticker();
+        let r = drive(&mut bus_a, &mut a, &MonotonicClock, DriveIo::default(), tokio::time::sleep(Duration::from_millis(55))).await;
+        assert_eq!(a.events, 1);
+        assert_eq!(r.bus_events, 1);
+        assert!(r.send_errors >= 4, "{r:?}");
+        assert_eq!(r.frames_out, 0);
+    }
+}
