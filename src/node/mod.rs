@@ -2,12 +2,18 @@
 //!
 //! - [`slot`]: the single newest-frame camera slot;
 //! - [`watchdog`]: camera silence and inference stall;
+//! - [`control`]: the control half (estimates -> PACMod commands), a sans-IO CAN endpoint;
 //! - [`params`]: the `node:` parameters.
 
+pub mod control;
 pub mod params;
 pub mod slot;
 pub mod watchdog;
 
+pub use control::{
+    ControlCore, ControlCoreParams, ControlInput, Diagnostics, Estimate, NodeDisengageCause,
+    NodeOutput, PerceptionCounters, PerceptionFailure, SteeringCommandOut,
+};
 pub use params::NodeParams;
 pub use slot::{CompressedCodec, Frame, FrameMeta, FrameSlot, PayloadKind, RawEncoding, SlotStats};
 pub use watchdog::{Watchdog, WatchdogTrip};

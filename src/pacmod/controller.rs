@@ -251,6 +251,13 @@ impl PacmodController {
         }
     }
 
+    /// Sends STEERING_CMD at the next allowed instant rather than at the next
+    /// 30 Hz cycle, so a fresh setpoint reaches the bus without waiting up
+    /// to a period (the frame-in to CAN-out latency budget is 10 ms).
+    pub fn send_steering_now(&mut self, now_ns: u64) {
+        self.sched.due_now(CommandSlot::Steering, now_ns);
+    }
+
     /// Accelerator and brake pedal ratios (0..1) for the speed controller.
     /// The first call starts re-sending ACCEL_CMD and BRAKE_CMD; from then on
     /// a stale longitudinal setpoint disengages like a stale steering one.

@@ -36,6 +36,12 @@ pub enum DisengageRequest {
     Shutdown,
     SafetyGate,
     SpeedControl,
+    /// The node's camera watchdog: no frame for the configured time.
+    CameraTimeout,
+    /// The model failed or produced a non-finite angle.
+    InferenceError,
+    /// No fresh steering estimate for the configured time.
+    InferenceStall,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]

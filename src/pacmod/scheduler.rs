@@ -77,6 +77,15 @@ impl CommandScheduler {
         }
     }
 
+    /// Makes one slot due now (a fresh setpoint goes out at once instead of
+    /// waiting for the next cycle; the spacing rule still holds).
+    pub fn due_now(&mut self, slot: CommandSlot, now_ns: u64) {
+        let s = &mut self.slots[slot as usize];
+        if s.in_use {
+            s.next_due_ns = s.next_due_ns.min(now_ns);
+        }
+    }
+
     fn earliest_allowed_ns(&self) -> u64 {
         self.last_tx_ns
             .map_or(0, |t| t.saturating_add(self.spacing_ns))
