@@ -1,1 +1,24 @@
-//! (module `model`: see the issue that builds it; filled in by its own change)
+//! Steering models: ONNX graphs run with tract-onnx, and the pure output
+//! decoders for the paper's four formulations.
+//!
+//! | formulation | graph output | angle |
+//! |---|---|---|
+//! | `steering` | the angle (`[1,1]`, `[1]` or scalar), optional `energies` `[1,N]` | as is |
+//! | `regression` | raw `[1,1]` | as is |
+//! | `classification` | logits `[1,N]` | grid value at argmax |
+//! | `mdn` | `weights`, `means`, `sigmas` `[1,K]` each | mean of the heaviest component |
+//! | `ebm` | energies `[1,N]` | grid value at argmin |
+//!
+//! Angles are steering-wheel angles in radians, positive = left (REP 103).
+
+pub mod decode;
+mod error;
+mod params;
+mod prediction;
+mod runtime;
+
+pub use decode::Grid;
+pub use error::ModelError;
+pub use params::{Formulation, ModelParams};
+pub use prediction::{Distribution, GridKind, Mode, Prediction};
+pub use runtime::SteeringModel;

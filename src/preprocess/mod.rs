@@ -1,1 +1,12 @@
-//! (module `preprocess`: see the issue that builds it; filled in by its own change)
+//! Camera frame -> model input, exactly as the reference stack did it:
+//! RGB, crop (default rows 520..864, columns 300..1620 of 1920x1208),
+//! bilinear resize to 264x68 with OpenCV `INTER_LINEAR` semantics (bit-exact
+//! with its fixed-point arithmetic), float32 / 255, NCHW `[1, 3, 68, 264]`.
+
+mod params;
+mod pipeline;
+pub mod resize;
+
+pub use params::PreprocessParams;
+pub use pipeline::Preprocessor;
+pub use resize::LinearResize;

@@ -1,0 +1,302 @@
+//! [`Preprocessor`]: one camera payload in, one NCHW float tensor out, with
+//! every buffer allocated once in [`Preprocessor::new`].
+
+use crate::camera::jpeg::{scaled, zune_decode_rgb};
+use crate::camera::png::png_decode;
+use crate::camera::{CompressedFormat, FrameError, JpegDecoderKind, PixelView, TurboDecoder};
+use crate::config::InvalidParam;
+
+use super::{LinearResize, PreprocessParams};
+
+/// Owns the decode buffer, the resize tables and the output tensor.
+#[derive(Debug)]
+pub struct Preprocessor {
+    params: PreprocessParams,
+    /// Crop of the full-resolution frame -> output.
+    exact: LinearResize,
+    /// Crop at 1/denom scale -> output (reduced-DCT JPEG paths only).
+    reduced: Option<LinearResize>,
+    /// Decoded pixels (RGB or RGBA), sized for the whole frame at 4 bytes.
+    decoded: Vec<u8>,
+    tensor: Vec<f32>,
+    turbo: TurboDecoder,
+}
+
+impl Preprocessor {
+    /// Validates `params` and allocates everything the hot path needs.
+    pub fn new(params: &PreprocessParams) -> Result<Self, PreprocessInitError> {
+        params.validate().map_err(PreprocessInitError::Param)?;
+        let p = params;
+        let exact = LinearResize::new(p.crop_width(), p.crop_height(), p.output_width, p.output_height);
+        let d = p.jpeg_decoder.scale_denom();
+        let reduced = (d > 1).then(|| {
+            LinearResize::new(p.crop_width() / d, p.crop_height() / d, p.output_width, p.output_height)
+        });
+        Ok(Self {
+            params: p.clone(),
+            exact,
+            reduced,
+            decoded: vec![0; p.frame_width * p.frame_height * 4],
+            tensor: vec![0.0; p.tensor_len()],
+            turbo: TurboDecoder::new().map_err(PreprocessInitError::Decoder)?,
+        })
+    }
+
+    pub fn params(&self) -> &PreprocessParams {
+        &self.params
+    }
+
+    /// The last output tensor, `[1, 3, output_height, output_width]`.
+    pub fn tensor(&self) -> &[f32] {
+        &self.tensor
+    }
+
+    fn check_size(&self, width: usize, height: usize) -> Result<(), FrameError> {
+        let p = &self.params;
+        if width != p.frame_width || height != p.frame_height {
+            return Err(FrameError::WrongSize {
+                got_width: width,
+                got_height: height,
+                want_width: p.frame_width,
+                want_height: p.frame_height,
+            });
+        }
+        Ok(())
+    }
+
+    /// Crops and resizes a full-resolution frame view into the tensor.
+    fn resize_full(&mut self, frame: PixelView<'_>) -> Result<&[f32], FrameError> {
+        let p = &self.params;
+        let crop = frame
+            .sub_view(p.crop_left, p.crop_top, p.crop_width(), p.crop_height())
+            .ok_or(FrameError::WrongSize {
+                got_width: frame.width(),
+                got_height: frame.height(),
+                want_width: p.frame_width,
+                want_height: p.frame_height,
+            })?;
+        self.exact.run(&crop, &mut self.tensor);
+        Ok(&self.tensor)
+    }
+
+    /// A `sensor_msgs/Image` payload (`rgb8`, `bgr8`, `rgba8`, `bgra8`;
+    /// `step` may include padding).
+    pub fn process_raw(
+        &mut self,
+        width: usize,
+        height: usize,
+        step: usize,
+        encoding: &str,
+        data: &[u8],
+    ) -> Result<&[f32], FrameError> {
+        let view = PixelView::from_image(width, height, step, encoding, data)?;
+        self.check_size(width, height)?;
+        self.resize_full(view)
+    }
+
+    /// A `sensor_msgs/CompressedImage` payload (`format` as ROS writes it).
+    pub fn process_compressed(&mut self, format: &str, data: &[u8]) -> Result<&[f32], FrameError> {
+        match CompressedFormat::parse(format, data)? {
+            CompressedFormat::Jpeg => self.process_jpeg(data),
+            CompressedFormat::Png => self.process_png(data),
+        }
+    }
+
+    /// A file's bytes (JPEG or PNG, recognised by magic bytes).
+    pub fn process_encoded(&mut self, data: &[u8]) -> Result<&[f32], FrameError> {
+        self.process_compressed("", data)
+    }
+
+    /// A ROS `sensor_msgs/Image`.
+    pub fn process_image(&mut self, msg: &crate::msgs::Image) -> Result<&[f32], FrameError> {
+        self.process_raw(msg.width as usize, msg.height as usize, msg.step as usize, &msg.encoding, &msg.data)
+    }
+
+    /// A ROS `sensor_msgs/CompressedImage`.
+    pub fn process_compressed_image(&mut self, msg: &crate::msgs::CompressedImage) -> Result<&[f32], FrameError> {
+        self.process_compressed(&msg.format, &msg.data)
+    }
+
+    pub fn process_png(&mut self, data: &[u8]) -> Result<&[f32], FrameError> {
+        let (w, h) = crate::camera::png::png_dimensions(data)?;
+        self.check_size(w, h)?;
+        let layout = png_decode(data, &mut self.decoded)?;
+        let bpp = layout.bytes_per_pixel;
+        let decoded = std::mem::take(&mut self.decoded);
+        let result = PixelView::in_buffer(w, h, w * bpp, bpp, [0, 1, 2], &decoded)
+            .and_then(|view| self.resize_full(view).map(|_| ()));
+        self.decoded = decoded;
+        result.map(|()| self.tensor.as_slice())
+    }
+
+    pub fn process_jpeg(&mut self, data: &[u8]) -> Result<&[f32], FrameError> {
+        let kind = self.params.jpeg_decoder;
+        let decoded = std::mem::take(&mut self.decoded);
+        let result = self.jpeg_into(kind, data, decoded);
+        match result {
+            Ok(decoded) => {
+                self.decoded = decoded;
+                Ok(&self.tensor)
+            }
+            Err((decoded, err)) => {
+                self.decoded = decoded;
+                Err(err)
+            }
+        }
+    }
+
+    /// Decodes into `buf` (moved out of `self` so views of it can coexist
+    /// with `&mut self`), resizes into the tensor, and gives `buf` back.
+    #[allow(clippy::result_large_err)]
+    fn jpeg_into(
+        &mut self,
+        kind: JpegDecoderKind,
+        data: &[u8],
+        mut buf: Vec<u8>,
+    ) -> Result<Vec<u8>, (Vec<u8>, FrameError)> {
+        macro_rules! tryb {
+            ($e:expr) => {
+                match $e {
+                    Ok(v) => v,
+                    Err(e) => return Err((buf, e)),
+                }
+            };
+        }
+        let p = self.params.clone_crop();
+        match kind {
+            JpegDecoderKind::Zune => {
+                let (w, h) = tryb!(zune_decode_rgb(data, &mut buf));
+                tryb!(self.check_size(w, h));
+                let view = tryb!(PixelView::in_buffer(w, h, w * 3, 3, [0, 1, 2], &buf));
+                tryb!(self.resize_full(view));
+            }
+            JpegDecoderKind::Turbojpeg => {
+                let hdr = tryb!(self.turbo.header(data));
+                tryb!(self.check_size(hdr.width, hdr.height));
+                let r = tryb!(self.turbo.decode_rgb(data, 1, None, &mut buf));
+                let view = tryb!(PixelView::in_buffer(r.width, r.height, r.width * 3, 3, [0, 1, 2], &buf));
+                tryb!(self.resize_full(view));
+            }
+            JpegDecoderKind::TurbojpegCrop
+            | JpegDecoderKind::TurbojpegCropHalf
+            | JpegDecoderKind::TurbojpegCropQuarter => {
+                let d = kind.scale_denom();
+                let hdr = tryb!(self.turbo.header(data));
+                tryb!(self.check_size(hdr.width, hdr.height));
+                let (x0, x1, y0, y1) = (p.left / d, p.right / d, p.top / d, p.bottom / d);
+                let region = TurboDecoder::region_covering(&hdr, d, x0, x1, y0, y1);
+                let r = tryb!(self.turbo.decode_rgb(data, d, Some(region), &mut buf));
+                let view = tryb!(PixelView::in_buffer(r.width, r.height, r.width * 3, 3, [0, 1, 2], &buf));
+                let crop = tryb!(view
+                    .sub_view(x0 - r.x, y0 - r.y, x1 - x0, y1 - y0)
+                    .ok_or(FrameError::WrongSize {
+                        got_width: hdr.width,
+                        got_height: hdr.height,
+                        want_width: scaled(self.params.frame_width, d),
+                        want_height: scaled(self.params.frame_height, d),
+                    }));
+                let resize = if d == 1 { &mut self.exact } else { self.reduced.as_mut().unwrap_or(&mut self.exact) };
+                resize.run(&crop, &mut self.tensor);
+            }
+        }
+        Ok(buf)
+    }
+}
+
+/// The crop rectangle, copied out so no borrow of `self` is held.
+struct Crop {
+    top: usize,
+    bottom: usize,
+    left: usize,
+    right: usize,
+}
+
+impl PreprocessParams {
+    fn clone_crop(&self) -> Crop {
+        Crop {
+            top: self.crop_top,
+            bottom: self.crop_bottom,
+            left: self.crop_left,
+            right: self.crop_right,
+        }
+    }
+}
+
+/// Why a [`Preprocessor`] could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum PreprocessInitError {
+    #[error(transparent)]
+    Param(InvalidParam),
+    #[error("JPEG decoder: {0}")]
+    Decoder(FrameError),
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(w: usize, h: usize) -> Vec<u8> {
+        (0..w * h * 3).map(|i| ((i * 7919) % 251) as u8).collect()
+    }
+
+    #[test]
+    fn raw_encodings_agree_and_padding_is_ignored() {
+        let p = PreprocessParams::default();
+        let (w, h) = (p.frame_width, p.frame_height);
+        let rgb = frame(w, h);
+        let mut pre = Preprocessor::new(&p).unwrap();
+        let a = pre.process_raw(w, h, w * 3, "rgb8", &rgb).unwrap().to_vec();
+        // Same pixels as bgra8 with 8 bytes of padding per row.
+        let step = w * 4 + 8;
+        let mut bgra = vec![0u8; step * h];
+        for y in 0..h {
+            for x in 0..w {
+                let s = (y * w + x) * 3;
+                let d = y * step + x * 4;
+                bgra[d..d + 4].copy_from_slice(&[rgb[s + 2], rgb[s + 1], rgb[s], 255]);
+            }
+        }
+        let b = pre.process_raw(w, h, step, "bgra8", &bgra).unwrap().to_vec();
+        assert_eq!(a, b);
+        assert_eq!(a.len(), 3 * 68 * 264);
+    }
+
+    #[test]
+    fn bad_frames_are_typed_errors() {
+        let p = PreprocessParams::default();
+        let mut pre = Preprocessor::new(&p).unwrap();
+        let small = frame(640, 480);
+        assert!(matches!(
+            pre.process_raw(640, 480, 640 * 3, "rgb8", &small),
+            Err(FrameError::WrongSize { got_width: 640, .. })
+        ));
+        assert!(matches!(
+            pre.process_raw(640, 480, 100, "rgb8", &small),
+            Err(FrameError::BadStep { .. })
+        ));
+        assert!(matches!(
+            pre.process_raw(640, 480, 640 * 3, "yuv422", &small),
+            Err(FrameError::UnknownEncoding(_))
+        ));
+        assert!(matches!(
+            pre.process_compressed("jpeg", &small[..1000]),
+            Err(FrameError::Corrupt { .. })
+        ));
+        assert!(matches!(
+            pre.process_compressed("tiff", &small),
+            Err(FrameError::UnknownFormat(_))
+        ));
+    }
+
+    #[test]
+    fn invalid_params_are_rejected_at_construction() {
+        let p = PreprocessParams {
+            crop_bottom: 2000,
+            ..PreprocessParams::default()
+        };
+        match Preprocessor::new(&p) {
+            Err(PreprocessInitError::Param(e)) => assert_eq!(e.key, "preprocess.crop_bottom"),
+            other => panic!("{other:?}"),
+        }
+    }
+}
