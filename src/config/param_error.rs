@@ -3,19 +3,19 @@
 
 /// A parameter outside its allowed range or of the wrong form.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-#[error("parameter `{key}`: {message}")]
+#[error("parameter `{key}`: {reason}")]
 pub struct ParamError {
     /// Dotted parameter name, e.g. `control.gate.max_angle_rad`.
     pub key: String,
     /// What is allowed, and what was found.
-    pub message: String,
+    pub reason: String,
 }
 
 impl ParamError {
-    pub fn new(key: impl Into<String>, message: impl Into<String>) -> Self {
+    pub fn new(key: impl Into<String>, reason: impl Into<String>) -> Self {
         Self {
             key: key.into(),
-            message: message.into(),
+            reason: reason.into(),
         }
     }
 }
