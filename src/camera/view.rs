@@ -25,7 +25,14 @@ impl<'a> PixelView<'a> {
         data: &'a [u8],
     ) -> Result<Self, FrameError> {
         let enc = PixelEncoding::parse(encoding)?;
-        Self::new(width, height, step, enc.bytes_per_pixel(), enc.rgb_offsets(), data)
+        Self::new(
+            width,
+            height,
+            step,
+            enc.bytes_per_pixel(),
+            enc.rgb_offsets(),
+            data,
+        )
     }
 
     /// A general view; checks the stride and the data length.
@@ -155,7 +162,11 @@ mod tests {
         ));
         assert!(matches!(
             PixelView::from_image(2, 2, 6, "rgb8", &data[..11]),
-            Err(FrameError::DataLength { got: 11, want: 12, .. })
+            Err(FrameError::DataLength {
+                got: 11,
+                want: 12,
+                ..
+            })
         ));
         assert!(matches!(
             PixelView::from_image(2, 2, 6, "mono8", &data),

@@ -3,10 +3,12 @@
 //! - [`slot`]: the single newest-frame camera slot;
 //! - [`watchdog`]: camera silence and inference stall;
 //! - [`control`]: the control half (estimates -> PACMod commands), a sans-IO CAN endpoint;
+//! - [`perception`]: the perception half (newest frame -> staleness -> model -> estimate);
 //! - [`params`]: the `node:` parameters.
 
 pub mod control;
 pub mod params;
+pub mod perception;
 pub mod slot;
 pub mod watchdog;
 
@@ -15,5 +17,6 @@ pub use control::{
     NodeOutput, PerceptionCounters, PerceptionFailure, SteeringCommandOut,
 };
 pub use params::NodeParams;
+pub use perception::{Perception, PerceptionStep};
 pub use slot::{CompressedCodec, Frame, FrameMeta, FrameSlot, PayloadKind, RawEncoding, SlotStats};
 pub use watchdog::{Watchdog, WatchdogTrip};

@@ -81,10 +81,14 @@ impl RawEncoding {
 pub struct FrameMeta {
     /// Arrival order, from 0.
     pub seq: u64,
-    /// The header stamp (camera exposure time), ns on the node's ROS clock.
+    /// The header stamp as the camera sent it (ROS clock), for publishing.
     pub stamp_ns: u64,
-    /// When the node received it, ns on the same clock.
+    /// When the node received it, ns on the node's clock.
     pub recv_ns: u64,
+    /// The header stamp mapped onto the node's clock (`recv_ns` minus the
+    /// stamp's age at arrival, never later than `recv_ns`): age is measured
+    /// from here, so a frame that arrived already old is stale.
+    pub exposure_ns: u64,
     pub kind: PayloadKind,
 }
 
@@ -126,7 +130,16 @@ impl FrameSlot {
     }
 
     /// Stores the newest frame, replacing any frame not yet taken.
-    pub fn put(&mut self, stamp_ns: u64, recv_ns: u64, kind: PayloadKind, data: &[u8]) -> u64 {
+    /// `stamp_age_ns` is how old the header stamp was on arrival (receive
+    /// wall time minus stamp; 0 when the stamp is in the future).
+    pub fn put(
+        &mut self,
+        stamp_ns: u64,
+        recv_ns: u64,
+        stamp_age_ns: u64,
+        kind: PayloadKind,
+        data: &[u8],
+    ) -> u64 {
         if self.pending.is_some() {
             self.stats.not_newest += 1;
         }
@@ -134,10 +147,12 @@ impl FrameSlot {
         self.buf.extend_from_slice(data);
         let seq = self.next_seq;
         self.next_seq += 1;
+        let exposure_ns = recv_ns.saturating_sub(stamp_age_ns);
         self.pending = Some(FrameMeta {
             seq,
             stamp_ns,
             recv_ns,
+            exposure_ns,
             kind,
         });
         self.stats.received += 1;
@@ -182,13 +197,14 @@ mod tests {
         let mut slot = FrameSlot::default();
         let mut f = Frame::default();
         assert!(!slot.take_into(&mut f));
-        slot.put(1, 10, JPEG, &[1]);
-        slot.put(2, 20, JPEG, &[2, 2]);
-        slot.put(3, 30, JPEG, &[3, 3, 3]);
+        slot.put(1, 10, 0, JPEG, &[1]);
+        slot.put(2, 20, 0, JPEG, &[2, 2]);
+        slot.put(3, 30, 5, JPEG, &[3, 3, 3]);
         assert!(slot.take_into(&mut f));
         assert_eq!(f.data, vec![3, 3, 3]);
         assert_eq!(f.meta.unwrap().stamp_ns, 3);
         assert_eq!(f.meta.unwrap().seq, 2);
+        assert_eq!(f.meta.unwrap().exposure_ns, 25);
         assert!(!slot.take_into(&mut f), "a frame is taken once");
         assert_eq!(
             slot.stats(),
@@ -210,7 +226,7 @@ mod tests {
         let payload = [7u8; 1000];
         let mut ptrs = std::collections::HashSet::new();
         for i in 0..10 {
-            slot.put(i, i, JPEG, &payload);
+            slot.put(i, i, 0, JPEG, &payload);
             assert!(slot.take_into(&mut f));
             ptrs.insert(f.data.as_ptr() as usize);
         }

@@ -1,0 +1,171 @@
+//! The perception half of the node core: newest frame -> staleness check ->
+//! pre-processing -> model -> [`Estimate`]. Pure computation on buffers
+//! allocated once; time comes from the caller (`now_ns` and a stage clock
+//! that the live node reads from the monotonic clock and replay holds at
+//! the simulated tick).
+
+use super::control::{Estimate, PerceptionCounters, PerceptionFailure};
+use super::slot::{Frame, PayloadKind};
+use crate::model::{ModelError, Prediction, SteeringModel};
+use crate::preprocess::Preprocessor;
+
+/// What one step did with the frame it was given.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PerceptionStep {
+    /// The frame was older than the maximum age: dropped, never steered on.
+    Stale {
+        stamp_ns: u64,
+        age_ns: u64,
+    },
+    /// Decoding or inference failed (the error is kept for logging).
+    Failed {
+        stamp_ns: u64,
+        failure: PerceptionFailure,
+    },
+    Estimate(Estimate),
+}
+
+/// Pre-processor and model with the node's staleness rule and counters.
+pub struct Perception {
+    pre: Preprocessor,
+    model: SteeringModel,
+    max_frame_age_ns: u64,
+    counters: PerceptionCounters,
+    last_error: Option<String>,
+    last_error_log_ns: Option<u64>,
+}
+
+impl Perception {
+    pub fn new(pre: Preprocessor, model: SteeringModel, max_frame_age_ns: u64) -> Self {
+        Self {
+            pre,
+            model,
+            max_frame_age_ns,
+            counters: PerceptionCounters::default(),
+            last_error: None,
+            last_error_log_ns: None,
+        }
+    }
+
+    pub fn model(&self) -> &SteeringModel {
+        &self.model
+    }
+    pub fn preprocessor(&self) -> &Preprocessor {
+        &self.pre
+    }
+
+    /// Counters; `frames_received` and `dropped_not_newest` come from the
+    /// slot, which the caller owns, so it passes them in.
+    pub fn counters(&self, frames_received: u64, dropped_not_newest: u64) -> PerceptionCounters {
+        PerceptionCounters {
+            frames_received,
+            dropped_not_newest,
+            ..self.counters
+        }
+    }
+
+    /// The last decode or inference error, for diagnostics.
+    pub fn last_error(&self) -> Option<&str> {
+        self.last_error.as_deref()
+    }
+
+    /// Processes one frame taken from the slot at `now_ns`. `stage_ns` gives
+    /// the time after each stage (pre-processed, inferred). `on_prediction`
+    /// sees the model's full prediction (distribution) before it is dropped.
+    pub fn step(
+        &mut self,
+        frame: &Frame,
+        now_ns: u64,
+        mut stage_ns: impl FnMut() -> u64,
+        on_prediction: impl FnOnce(&Prediction<'_>),
+    ) -> Option<PerceptionStep> {
+        let meta = frame.meta?;
+        let age_ns = now_ns.saturating_sub(meta.exposure_ns);
+        if age_ns > self.max_frame_age_ns {
+            self.counters.dropped_stale += 1;
+            return Some(PerceptionStep::Stale {
+                stamp_ns: meta.stamp_ns,
+                age_ns,
+            });
+        }
+        let data = &frame.data;
+        let tensor = match meta.kind {
+            PayloadKind::Compressed { codec } => self.pre.process_compressed(codec.as_str(), data),
+            PayloadKind::Raw {
+                width,
+                height,
+                step,
+                encoding,
+            } => self.pre.process_raw(
+                width as usize,
+                height as usize,
+                step as usize,
+                encoding.as_str(),
+                data,
+            ),
+        };
+        let tensor = match tensor {
+            Ok(t) => t,
+            Err(e) => {
+                self.counters.decode_errors += 1;
+                let msg = e.to_string();
+                self.note_error(msg, now_ns);
+                return Some(PerceptionStep::Failed {
+                    stamp_ns: meta.stamp_ns,
+                    failure: PerceptionFailure::Decode,
+                });
+            }
+        };
+        let preprocessed_ns = stage_ns();
+        let angle = match self.model.infer(tensor) {
+            Ok(p) => {
+                on_prediction(&p);
+                Ok(p.angle_rad)
+            }
+            Err(e) => Err(e),
+        };
+        let inferred_ns = stage_ns();
+        match angle {
+            Ok(a) if a.is_finite() => {
+                self.counters.estimates += 1;
+                Some(PerceptionStep::Estimate(Estimate {
+                    frame_seq: meta.seq,
+                    frame_stamp_ns: meta.stamp_ns,
+                    frame_recv_ns: meta.recv_ns,
+                    preprocessed_ns,
+                    inferred_ns,
+                    model_angle_rad: f64::from(a),
+                }))
+            }
+            other => {
+                self.counters.inference_errors += 1;
+                let msg = match other {
+                    Err(e) => e.to_string(),
+                    Ok(_) => ModelError::NonFinite {
+                        output: "angle",
+                        index: 0,
+                    }
+                    .to_string(),
+                };
+                self.note_error(msg, now_ns);
+                Some(PerceptionStep::Failed {
+                    stamp_ns: meta.stamp_ns,
+                    failure: PerceptionFailure::Inference,
+                })
+            }
+        }
+    }
+
+    /// Keeps the error and logs it at most once a second (logging must not
+    /// slow the hot path down when every frame fails).
+    fn note_error(&mut self, msg: String, now_ns: u64) {
+        let due = self
+            .last_error_log_ns
+            .is_none_or(|t| now_ns.saturating_sub(t) >= 1_000_000_000);
+        if due {
+            tracing::warn!(error = %msg, "perception failed");
+            self.last_error_log_ns = Some(now_ns);
+        }
+        self.last_error = Some(msg);
+    }
+}
