@@ -6,8 +6,10 @@
 //! the DDS type name is `<pkg>::msg::dds_::<Name>_`.
 
 pub mod cdr;
+mod e2e_steer;
 mod types;
 
+pub use e2e_steer::*;
 pub use types::*;
 
 /// The ROS 2 interface name of a message type.
