@@ -69,6 +69,14 @@ def _on_signal(_sig, _frm):
     _stop = True
 
 
+def say(text: str):
+    """A status line on stdout; a closed pipe (reader gone) is not an error."""
+    try:
+        print(text, flush=True)
+    except BrokenPipeError:
+        pass
+
+
 def f64_bits(v: float) -> int:
     return struct.unpack("<Q", struct.pack("<d", v))[0]
 
@@ -189,7 +197,7 @@ def cmd_publish(a):
         if not wait_matched(writers, a.wait_subscribers):
             print(f"cyclone_peer: no subscriber matched within {a.wait_subscribers} s", file=sys.stderr)
             return 3
-    print("READY", flush=True)
+    say("READY")
 
     period = 1.0 / a.rate
     t0 = time.monotonic()
@@ -239,20 +247,20 @@ def cmd_publish(a):
         manifest.close()
     # Let reliable samples (engage) drain before the participant goes away.
     time.sleep(a.linger)
-    print(json.dumps({"frames_sent": sent, "stale_sent": stale_sent, "ticks": i}), flush=True)
+    say(json.dumps({"frames_sent": sent, "stale_sent": stale_sent, "ticks": i}))
     return 0
 
 
 # ------------------------------------------------------------- subscribe -----
-def to_jsonable(v):
+def to_jsonable(v, float_repr=False):
     if dataclasses.is_dataclass(v):
-        return {f.name: to_jsonable(getattr(v, f.name)) for f in dataclasses.fields(v)}
+        return {f.name: to_jsonable(getattr(v, f.name), float_repr) for f in dataclasses.fields(v)}
     if isinstance(v, (bytes, bytearray)):
         return {"len": len(v)}
     if isinstance(v, list):
-        return [to_jsonable(x) for x in v]
-    if isinstance(v, float) and not math.isfinite(v):
-        return str(v)  # JSON has no NaN / inf
+        return [to_jsonable(x, float_repr) for x in v]
+    if isinstance(v, float) and (float_repr or not math.isfinite(v)):
+        return repr(v)  # JSON has no NaN / inf; repr round-trips exactly
     return v
 
 
@@ -278,21 +286,21 @@ def cmd_subscribe(a):
         readers.append((name, rd))
     out = open(a.out, "w") if a.out != "-" else sys.stdout
     counts = {name: 0 for name, _ in readers}
-    print("READY", flush=True)
+    say("READY")
     deadline = time.monotonic() + a.duration
     while not _stop and time.monotonic() < deadline:
         ws.wait(duration(milliseconds=50))
         for name, rd in readers:
             for s in rd.take(N=256):
                 recv = time.time_ns()
-                out.write(json.dumps({"topic": name, "recv_unix_ns": recv, "msg": to_jsonable(s)}) + "\n")
+                out.write(json.dumps({"topic": name, "recv_unix_ns": recv, "msg": to_jsonable(s, a.float_repr)}) + "\n")
                 counts[name] += 1
         out.flush()
         if until and all(counts.get(n, 0) >= c for n, c in until.items()):
             break
     if out is not sys.stdout:
         out.close()
-    print(json.dumps({"received": counts}), flush=True)
+    say(json.dumps({"received": counts}))
     if until and not all(counts.get(n, 0) >= c for n, c in until.items()):
         return 4
     return 0
@@ -337,6 +345,8 @@ def main(argv=None):
     s.add_argument("--topic", action="append", help="extra NAME=pkg/msg/Type")
     s.add_argument("--best-effort", action="store_true", help="extra topics best effort")
     s.add_argument("--no-defaults", action="store_true", help="only the --topic topics")
+    s.add_argument("--float-repr", action="store_true",
+                   help="write floats as repr strings (exact for parsers that round, e.g. serde_json)")
 
     a = p.parse_args(argv)
     signal.signal(signal.SIGTERM, _on_signal)
