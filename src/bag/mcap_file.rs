@@ -1,0 +1,290 @@
+//! MCAP storage (`rosbag2_storage_mcap`): the summary section gives the
+//! channels, statistics and chunk index; messages are read chunk by chunk
+//! in log-time order through the mcap crate's sans-IO indexed reader. A file
+//! without chunk index (a valid MCAP written without summary) is streamed in
+//! file order instead.
+
+use super::{BagError, BagMessage, Channel, FileSummary, Interner, MessageFilter};
+use mcap::sans_io::indexed_reader::{IndexedReadEvent, IndexedReader, IndexedReaderOptions};
+use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
+use std::collections::HashMap;
+use std::fs::File;
+use std::io::{BufReader, Read, Seek, SeekFrom};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+const SUPPORTED_CHUNK_COMPRESSION: [&str; 3] = ["", "zstd", "lz4"];
+
+/// An opened MCAP file.
+pub(crate) struct McapFile {
+    path: PathBuf,
+    /// The summary when the file has a chunk index, else `None` (streamed).
+    index: Option<Arc<mcap::Summary>>,
+    /// Channel id -> channel.
+    channels: Arc<HashMap<u16, Channel>>,
+    pub summary: FileSummary,
+}
+
+impl McapFile {
+    pub fn open(path: &Path, names: &mut Interner) -> Result<Self, BagError> {
+        let mut file = File::open(path).map_err(|e| BagError::io(path, e))?;
+        let size = file.metadata().map_err(|e| BagError::io(path, e))?.len();
+        let mut magic = [0u8; 8];
+        if file.read_exact(&mut magic).is_err() || magic != mcap::MAGIC {
+            return Err(BagError::corrupt(
+                path,
+                "not an MCAP file (bad start magic)",
+            ));
+        }
+        let summary = read_summary(path, &mut file, size)?;
+        let indexed = summary
+            .as_ref()
+            .is_some_and(|s| !s.chunk_indexes.is_empty());
+        if let Some(s) = &summary {
+            if let Some(ci) = s
+                .chunk_indexes
+                .iter()
+                .find(|c| !SUPPORTED_CHUNK_COMPRESSION.contains(&c.compression.as_str()))
+            {
+                return Err(BagError::UnknownCompression {
+                    file: path.into(),
+                    compression: ci.compression.clone(),
+                });
+            }
+        }
+        let has_stats = summary.as_ref().is_some_and(|s| s.stats.is_some());
+        let mut channels = HashMap::new();
+        let mut out = FileSummary::default();
+        if let (true, Some(s)) = (indexed && has_stats, &summary) {
+            for (id, ch) in &s.channels {
+                channels.insert(*id, channel(ch, names));
+            }
+            if let Some(stats) = &s.stats {
+                if stats.message_count > 0 {
+                    out.time_range_ns = Some((stats.message_start_time, stats.message_end_time));
+                }
+                for (id, count) in &stats.channel_message_counts {
+                    if let Some(ch) = channels.get(id) {
+                        *out.counts.entry(ch.topic.clone()).or_insert(0) += count;
+                    }
+                }
+            }
+        } else {
+            // No statistics or no index: one streaming pass for channels,
+            // counts and time range.
+            let reader = mcap::io::MessageReader::new(BufReader::with_capacity(1 << 20, file));
+            let mut seen: HashMap<u16, Channel> = HashMap::new();
+            for msg in reader {
+                let msg = msg.map_err(|e| BagError::mcap(path, e))?;
+                let ch = seen
+                    .entry(msg.channel.id)
+                    .or_insert_with(|| channel(&msg.channel, names));
+                *out.counts.entry(ch.topic.clone()).or_insert(0) += 1;
+                let t = msg.log_time;
+                out.time_range_ns = Some(
+                    out.time_range_ns
+                        .map_or((t, t), |(a, b)| (a.min(t), b.max(t))),
+                );
+            }
+            if let Some(s) = &summary {
+                for (id, ch) in &s.channels {
+                    seen.entry(*id).or_insert_with(|| channel(ch, names));
+                }
+            }
+            channels = seen;
+        }
+        for ch in channels.values() {
+            out.channels
+                .entry(ch.topic.clone())
+                .or_insert_with(|| ch.clone());
+        }
+        Ok(Self {
+            path: path.into(),
+            index: if indexed { summary.map(Arc::new) } else { None },
+            channels: Arc::new(channels),
+            summary: out,
+        })
+    }
+
+    pub fn messages(&self, filter: &MessageFilter) -> Result<McapIter, BagError> {
+        let file = File::open(&self.path).map_err(|e| BagError::io(&self.path, e))?;
+        let (start, end) = filter.bounds();
+        let inner = match &self.index {
+            Some(summary) => {
+                let mut opts = IndexedReaderOptions::new().starting_at(start);
+                if end < u64::MAX {
+                    opts = opts.ending_before(end.max(start));
+                }
+                if let Some(topics) = &filter.topics {
+                    opts = opts.include_topics(topics.iter().cloned());
+                }
+                let reader = IndexedReader::new_with_options(summary, opts)
+                    .map_err(|e| BagError::mcap(&self.path, e))?;
+                Inner::Indexed {
+                    file,
+                    reader,
+                    buf: Vec::new(),
+                }
+            }
+            None => Inner::Linear(mcap::io::MessageReader::new(BufReader::with_capacity(
+                1 << 20,
+                file,
+            ))),
+        };
+        Ok(McapIter {
+            path: self.path.clone(),
+            channels: self.channels.clone(),
+            filter: filter.clone(),
+            inner,
+            done: false,
+        })
+    }
+}
+
+fn channel(ch: &mcap::Channel<'_>, names: &mut Interner) -> Channel {
+    Channel {
+        topic: names.get(&ch.topic),
+        ros_type: names.get(ch.schema.as_ref().map_or("", |s| s.name.as_str())),
+        serialization_format: ch.message_encoding.clone(),
+    }
+}
+
+fn read_summary(
+    path: &Path,
+    file: &mut File,
+    size: u64,
+) -> Result<Option<mcap::Summary>, BagError> {
+    let mut reader =
+        SummaryReader::new_with_options(SummaryReaderOptions::default().with_file_size(size));
+    while let Some(event) = reader.next_event() {
+        let event = event.map_err(|e| match e {
+            mcap::McapError::BadMagic
+            | mcap::McapError::BadFooter
+            | mcap::McapError::UnexpectedEof => BagError::corrupt(
+                path,
+                format!(
+                    "no MCAP footer ({e}): the file is truncated or was not closed \
+                         (interrupted recording?); `mcap recover` can rebuild it"
+                ),
+            ),
+            other => BagError::mcap(path, other),
+        })?;
+        match event {
+            SummaryReadEvent::ReadRequest(n) => {
+                let got = file
+                    .read(reader.insert(n))
+                    .map_err(|e| BagError::io(path, e))?;
+                reader.notify_read(got);
+            }
+            SummaryReadEvent::SeekRequest(to) => {
+                let pos = file.seek(to).map_err(|e| BagError::io(path, e))?;
+                reader.notify_seeked(pos);
+            }
+        }
+    }
+    Ok(reader.finish())
+}
+
+enum Inner {
+    Indexed {
+        file: File,
+        reader: IndexedReader,
+        buf: Vec<u8>,
+    },
+    Linear(mcap::io::MessageReader<BufReader<File>>),
+}
+
+/// Messages of one MCAP file that pass the filter.
+pub(crate) struct McapIter {
+    path: PathBuf,
+    channels: Arc<HashMap<u16, Channel>>,
+    filter: MessageFilter,
+    inner: Inner,
+    done: bool,
+}
+
+impl McapIter {
+    fn next_inner(&mut self) -> Result<Option<BagMessage>, BagError> {
+        match &mut self.inner {
+            Inner::Indexed { file, reader, buf } => loop {
+                let Some(event) = reader.next_event() else {
+                    return Ok(None);
+                };
+                match event.map_err(|e| BagError::mcap(&self.path, e))? {
+                    IndexedReadEvent::ReadChunkRequest { offset, length } => {
+                        buf.resize(length, 0);
+                        file.seek(SeekFrom::Start(offset))
+                            .and_then(|_| file.read_exact(buf))
+                            .map_err(|e| match e.kind() {
+                                std::io::ErrorKind::UnexpectedEof => BagError::corrupt(
+                                    &self.path,
+                                    format!("chunk at offset {offset} ({length} bytes) runs past the end of the file"),
+                                ),
+                                _ => BagError::io(&self.path, e),
+                            })?;
+                        reader
+                            .insert_chunk_record_data(offset, buf)
+                            .map_err(|e| BagError::mcap(&self.path, e))?;
+                    }
+                    IndexedReadEvent::Message { header, data } => {
+                        let Some(ch) = self.channels.get(&header.channel_id) else {
+                            return Err(BagError::corrupt(
+                                &self.path,
+                                format!("message references unknown channel {}", header.channel_id),
+                            ));
+                        };
+                        // The indexed reader ignores a topic set that matches no
+                        // channel; filter here as well.
+                        if !self.filter.wants_topic(&ch.topic) {
+                            continue;
+                        }
+                        return Ok(Some(BagMessage {
+                            topic: ch.topic.clone(),
+                            ros_type: ch.ros_type.clone(),
+                            log_time_ns: header.log_time,
+                            data: data.to_vec(),
+                        }));
+                    }
+                }
+            },
+            Inner::Linear(reader) => {
+                let (start, end) = self.filter.bounds();
+                for msg in reader.by_ref() {
+                    let msg = msg.map_err(|e| BagError::mcap(&self.path, e))?;
+                    let t = msg.log_time;
+                    if t < start || t >= end || !self.filter.wants_topic(&msg.channel.topic) {
+                        continue;
+                    }
+                    let Some(ch) = self.channels.get(&msg.channel.id) else {
+                        return Err(BagError::corrupt(
+                            &self.path,
+                            format!("message references unknown channel {}", msg.channel.id),
+                        ));
+                    };
+                    return Ok(Some(BagMessage {
+                        topic: ch.topic.clone(),
+                        ros_type: ch.ros_type.clone(),
+                        log_time_ns: t,
+                        data: msg.data.into_owned(),
+                    }));
+                }
+                Ok(None)
+            }
+        }
+    }
+}
+
+impl Iterator for McapIter {
+    type Item = Result<BagMessage, BagError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.done {
+            return None;
+        }
+        let r = self.next_inner().transpose();
+        if !matches!(r, Some(Ok(_))) {
+            self.done = true;
+        }
+        r
+    }
+}
