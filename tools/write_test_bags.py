@@ -39,6 +39,7 @@ from __future__ import annotations
 import json
 import random
 import shutil
+import struct
 import sys
 from pathlib import Path
 
@@ -75,6 +76,11 @@ def make_typestore():
     ts = get_typestore(Stores.ROS2_JAZZY)
     ts.register(get_types_from_msg(CAN_FRAME_MSG, "can_msgs/msg/Frame"))
     return ts
+
+
+def f64_bits(v: float) -> int:
+    """The IEEE 754 bits of a float, so the Rust side can compare exactly."""
+    return struct.unpack("<Q", struct.pack("<d", v))[0]
 
 
 def time_fields(ns: int) -> dict:
@@ -160,7 +166,11 @@ def make_series(ts, rng: random.Random) -> list[dict]:
             "/pose",
             log,
             msg,
-            {"header": hf, "position": [x, y, z], "orientation": list(q)},
+            {
+                "header": hf,
+                "position_bits": [f64_bits(v) for v in (x, y, z)],
+                "orientation_bits": [f64_bits(v) for v in q],
+            },
         )
     # 100 Hz raw CAN frames from PACMod: standard ids, one extended id, short dlc.
     FR = ts.types["can_msgs/msg/Frame"]
@@ -193,7 +203,7 @@ def make_series(ts, rng: random.Random) -> list[dict]:
     for i in range(100):
         log = T0_NS + i * 20_000_000 + 250_000
         value = rng.uniform(-8.0, 8.0)
-        add("/steering_angle", log, F64(data=value), {"data": value})
+        add("/steering_angle", log, F64(data=value), {"data_bits": f64_bits(value)})
     pose_logs = [m["log_time_ns"] for m in out if m["topic"] == "/pose"]
     steer = [m for m in out if m["topic"] == "/steering_angle"]
     steer[10]["log_time_ns"] = pose_logs[10]
@@ -254,6 +264,11 @@ def write_split(bagdir: Path, storage: str, ts, series: list[dict], tmp: Path) -
     ext = "mcap" if storage == "mcap" else "db3"
     half = len(series) // 2
     parts = [series[:half], series[half:]]
+    # One message arrives late, after the split: the parts overlap in log
+    # time, so a reader must merge them rather than concatenate.
+    late = next(m for m in reversed(parts[0][:-20]) if m["topic"] == "/camera/image_raw/compressed")
+    parts[0].remove(late)
+    parts[1].insert(0, late)
     infos = []
     for k, part in enumerate(parts):
         pdir = tmp / f"{bagdir.name}_{k}"

@@ -148,7 +148,7 @@ impl SqliteFile {
         let sql = if self.time_indexed {
             format!(
                 "SELECT id, topic_id, timestamp, data FROM messages \
-                 WHERE timestamp >= ?1 AND timestamp < ?2 AND (timestamp > ?3 OR id > ?4){topic_clause} \
+                 WHERE timestamp >= ?1 AND timestamp < ?2 AND (timestamp > ?3 OR (timestamp = ?3 AND id > ?4)){topic_clause} \
                  ORDER BY timestamp, id LIMIT ?5"
             )
         } else {
