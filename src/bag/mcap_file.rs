@@ -72,7 +72,8 @@ impl McapFile {
         } else {
             // No statistics or no index: one streaming pass for channels,
             // counts and time range.
-            file.seek(SeekFrom::Start(0)).map_err(|e| BagError::io(path, e))?;
+            file.seek(SeekFrom::Start(0))
+                .map_err(|e| BagError::io(path, e))?;
             let reader = mcap::io::MessageReader::new(BufReader::with_capacity(1 << 20, file));
             let mut seen: HashMap<u16, Channel> = HashMap::new();
             for msg in reader {

@@ -165,6 +165,7 @@ impl SqliteFile {
             start: to_sql_time(start),
             end: to_sql_time(end),
             last: (i64::MIN, i64::MIN),
+            time_indexed: self.time_indexed,
             page: VecDeque::new(),
             exhausted: empty,
             done: false,
@@ -201,6 +202,7 @@ pub(crate) struct SqliteIter<'a> {
     end: i64,
     /// `(timestamp, id)` of the last row fetched.
     last: (i64, i64),
+    time_indexed: bool,
     page: VecDeque<BagMessage>,
     exhausted: bool,
     done: bool,
@@ -211,7 +213,14 @@ impl SqliteIter<'_> {
         let f = self.file;
         let err = |e| BagError::sqlite(&f.path, e);
         let mut stmt = f.conn.prepare_cached(&self.sql).map_err(err)?;
-        let params = [self.start, self.end, self.last.0, self.last.1, PAGE_ROWS];
+        // The lower bound moves with the last row, so every page is an index
+        // range search starting where the previous page ended.
+        let lower = if self.time_indexed {
+            self.start.max(self.last.0)
+        } else {
+            self.start
+        };
+        let params = [lower, self.end, self.last.0, self.last.1, PAGE_ROWS];
         let mut rows = stmt.query(params_from_iter(params)).map_err(err)?;
         let mut n = 0;
         while let Some(row) = rows.next().map_err(err)? {
