@@ -2,6 +2,7 @@
 """Write rosbag2 test recordings with the PyPI `rosbags` package.
 
 Usage: write_test_bags.py OUTDIR
+       write_test_bags.py --big SECONDS OUTDIR   (throughput bags, see write_big)
 
 Writes, under OUTDIR, the same message series into several rosbag2 bags:
 
@@ -20,10 +21,13 @@ test bags have many chunks, and messages are written in "receive order"
 time ranges overlap, as in real recordings.
 
 A split bag is what rosbag2 writes with --max-bag-size / --max-bag-duration:
-one directory holding `<dir>_0.<ext>`, `<dir>_1.<ext>`, ... and one
-metadata.yaml whose `relative_file_paths` and `files` list every part, with
-bag-wide starting_time / duration / message_count and per-topic counts summed
-over the parts. Each part is written by a rosbags Writer (which names its
+one directory holding `<dir>_0.<ext>`, `<dir>_1.<ext>`, ... (Humble/Jazzy
+naming; rosbag2 on rolling names them `<k>_<prefix>_<timestamp>.<ext>`, and
+readers take the names from metadata.yaml only) and one metadata.yaml whose
+`relative_file_paths` and `files` list every part, with bag-wide
+starting_time / duration / message_count and per-topic counts summed over
+the parts; every part registers every topic (rosbag2's SequentialWriter
+re-creates all topics in the new file on split). Each part is written by a rosbags Writer (which names its
 file `<writer dir>.<ext>`), the parts are moved into the bag directory and
 the metadata is merged; the result is then read back with rosbags' own
 Reader as a check.
@@ -306,7 +310,43 @@ def write_split(bagdir: Path, storage: str, ts, series: list[dict], tmp: Path) -
     return [[m["write_index"] for m in p] for p in parts]
 
 
+def write_big(out: Path, seconds: int) -> None:
+    """Throughput bags: 30 Hz 1920x1208-sized JPEG payloads (400 KB of
+    incompressible bytes, like real JPEG), 100 Hz CAN, 50 Hz pose, in MCAP
+    (plain and zstd) and sqlite3."""
+    ts = make_typestore()
+    T = ts.types["builtin_interfaces/msg/Time"]
+    H = ts.types["std_msgs/msg/Header"]
+    CI = ts.types["sensor_msgs/msg/CompressedImage"]
+    FR = ts.types["can_msgs/msg/Frame"]
+    rng = np.random.default_rng(7)
+    msgs = []
+    for i in range(seconds * 30):
+        t = T0_NS + i * 33_333_333
+        h = H(stamp=T(sec=t // 10**9, nanosec=t % 10**9), frame_id="camera")
+        data = rng.integers(0, 256, 400_000, dtype=np.uint8)
+        msgs.append((t, "/camera/image_raw/compressed", ts.serialize_cdr(CI(header=h, format="jpeg", data=data), TOPICS["/camera/image_raw/compressed"])))
+    for i in range(seconds * 100):
+        t = T0_NS + i * 10_000_000
+        h = H(stamp=T(sec=t // 10**9, nanosec=t % 10**9), frame_id="pacmod")
+        m = FR(header=h, id=0x22C, is_rtr=False, is_extended=False, is_error=False, dlc=8, data=np.zeros(8, dtype=np.uint8))
+        msgs.append((t, "/pacmod/can_tx", ts.serialize_cdr(m, TOPICS["/pacmod/can_tx"])))
+    msgs.sort(key=lambda m: m[0])
+    for name, storage, codec in [("big_mcap", "mcap", ""), ("big_mcap_zstd", "mcap", "zstd"), ("big_sqlite3", "sqlite3", "")]:
+        plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+        writer = Writer(out / name, version=9, storage_plugin=plugin)
+        if codec:
+            writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+        with writer:
+            conns = {t: writer.add_connection(t, TOPICS[t], typestore=ts) for t in ("/camera/image_raw/compressed", "/pacmod/can_tx")}
+            for t, topic, data in msgs:
+                writer.write(conns[topic], t, data)
+
+
 def main() -> int:
+    if len(sys.argv) == 4 and sys.argv[1] == "--big":
+        write_big(Path(sys.argv[3]), int(sys.argv[2]))
+        return 0
     if len(sys.argv) != 2:
         print(__doc__, file=sys.stderr)
         return 2
