@@ -19,3 +19,12 @@ impl ParamError {
         }
     }
 }
+
+impl From<crate::pacmod::params::InvalidParam> for ParamError {
+    fn from(e: crate::pacmod::params::InvalidParam) -> Self {
+        Self::new(
+            format!("pacmod.{}", e.key),
+            format!("must be {}, got {}", e.expected, e.got),
+        )
+    }
+}

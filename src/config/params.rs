@@ -7,7 +7,10 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::InvalidParam;
+use crate::control::ControlParams;
 use crate::model::ModelParams;
+use crate::node::{ControlCoreParams, NodeParams};
+use crate::pacmod::PacmodParams;
 use crate::preprocess::PreprocessParams;
 
 /// Node name under which the parameters live in the file.
@@ -20,6 +23,12 @@ pub const NODE_NAME: &str = "e2e_steer";
 pub struct Params {
     pub preprocess: PreprocessParams,
     pub model: ModelParams,
+    /// Inference rate, frame staleness, watchdogs.
+    pub node: NodeParams,
+    /// Calibration, smoothing and the safety gate.
+    pub control: ControlParams,
+    /// PACMod 3: DBC version, limits, timeouts, intervention detection.
+    pub pacmod: PacmodParams,
 }
 
 /// Why a parameters file could not be used.
@@ -87,6 +96,9 @@ impl Params {
     pub fn validate(&self) -> Result<(), InvalidParam> {
         self.preprocess.validate()?;
         self.model.validate()?;
+        self.node.validate()?;
+        self.control.validate()?;
+        self.pacmod.validate()?;
         let (p, m) = (&self.preprocess, &self.model);
         if (p.output_width, p.output_height) != (m.input_width, m.input_height) {
             return Err(InvalidParam::new(
@@ -98,6 +110,17 @@ impl Params {
             ));
         }
         Ok(())
+    }
+}
+
+impl Params {
+    /// The sections the node core's control half needs.
+    pub fn control_core(&self) -> ControlCoreParams {
+        ControlCoreParams {
+            node: self.node,
+            control: self.control.clone(),
+            pacmod: self.pacmod.clone(),
+        }
     }
 }
 
