@@ -21,6 +21,7 @@ pub mod intervention;
 pub mod messages;
 pub mod params;
 pub mod scheduler;
+pub mod sim;
 
 pub use codec::{Codec, DbcVersion, DecodeError, EncodeStats};
 pub use controller::{PacmodController, PacmodCounters};
@@ -30,3 +31,4 @@ pub use engagement::{
 pub use intervention::{InterventionCause, InterventionRecord};
 pub use messages::*;
 pub use params::{InvalidParam, PacmodParams};
+pub use sim::{LongitudinalPlant, PacmodSim, SimFault, SimParams, SimplePlant};
