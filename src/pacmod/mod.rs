@@ -18,6 +18,7 @@ pub mod codec;
 pub mod controller;
 pub mod engagement;
 pub mod intervention;
+pub mod log;
 pub mod messages;
 pub mod params;
 pub mod scheduler;
@@ -29,6 +30,7 @@ pub use engagement::{
     DisengageRequest, EngageRejected, EngagementState, PacmodEvent, ReportSource, TransitionCause,
 };
 pub use intervention::{InterventionCause, InterventionRecord};
+pub use log::{InterventionLog, InterventionLogError};
 pub use messages::*;
 pub use params::{InvalidParam, PacmodParams};
 pub use sim::{LongitudinalPlant, PacmodSim, SimFault, SimParams, SimplePlant};
