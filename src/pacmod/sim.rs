@@ -121,7 +121,7 @@ impl Default for SimParams {
             actuator_lag_s: 0.08,
             max_wheel_angle_rad: 11.0,
             override_torque_raw: 3.0,
-            override_delay_ms: 50,
+            override_delay_ms: 20,
             user_interaction_torque_raw: 0.5,
             driver_rate_rad_s_per_raw: 0.5,
             wheel_radius_m: 0.37,
@@ -431,7 +431,8 @@ impl<P: LongitudinalPlant> PacmodSim<P> {
                     || self.accel.override_latched
                     || self.brake.override_latched,
                 usr_can_timeout: self.usr_can_timeout(),
-                system_fault_active: self.has(SimFault::SystemFault),
+                // Any subsystem fault shows as a system fault too.
+                system_fault_active: self.steering_faulted(),
                 ..Default::default()
             }),
             MessageKind::SteeringRpt => {
