@@ -577,11 +577,7 @@ impl PacmodController {
                 }
                 if self.state == S::Engaged {
                     if let Some(r) = self.disabled_report() {
-                        return self.transition(
-                            S::Disengaged,
-                            TransitionCause::PacmodDisabled(r),
-                            now_ns,
-                        );
+                        self.transition(S::Disengaged, TransitionCause::PacmodDisabled(r), now_ns);
                     }
                 } else if self.reports_show_enabled() {
                     self.transition(S::Engaged, TransitionCause::ReportsEnabled, now_ns);
