@@ -18,9 +18,11 @@ pub mod codec;
 pub mod controller;
 pub mod engagement;
 pub mod intervention;
+pub mod log;
 pub mod messages;
 pub mod params;
 pub mod scheduler;
+pub mod sim;
 
 pub use codec::{Codec, DbcVersion, DecodeError, EncodeStats};
 pub use controller::{PacmodController, PacmodCounters};
@@ -28,5 +30,7 @@ pub use engagement::{
     DisengageRequest, EngageRejected, EngagementState, PacmodEvent, ReportSource, TransitionCause,
 };
 pub use intervention::{InterventionCause, InterventionRecord};
+pub use log::{InterventionLog, InterventionLogError};
 pub use messages::*;
 pub use params::{InvalidParam, PacmodParams};
+pub use sim::{LongitudinalPlant, PacmodSim, SimFault, SimParams, SimplePlant};
