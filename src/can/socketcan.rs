@@ -24,15 +24,21 @@ use super::clock::{monotonic_ns, realtime_ns};
 use super::error_frame::{class, CanBusError, ErrorFrame};
 use super::frame::{CanFrame, TimedFrame};
 use socketcan::{
-    CanDataFrame, CanFrame as ScFrame, EmbeddedFrame, ExtendedId, Id, SocketOptions, StandardId,
+    CanDataFrame, CanFrame as ScFrame, EmbeddedFrame, ExtendedId, Id, Socket, SocketOptions, StandardId,
 };
 use std::io;
 use std::sync::Arc;
 use std::time::{Duration, UNIX_EPOCH};
+use tokio::io::unix::AsyncFd;
+use tokio::io::Interest;
 use tokio::sync::mpsc;
 use tracing::{debug, info, warn};
 
-type AsyncSocket = socketcan::tokio::CanSocket;
+/// The crate's raw socket registered with tokio directly (not through
+/// `socketcan::tokio`, whose reads wait for READABLE only: a socket error
+/// such as ENETDOWN after `ip link set down` raises only EPOLLERR and would
+/// never wake them).
+type AsyncSocket = AsyncFd<socketcan::CanSocket>;
 
 /// Settings for [`SocketCanBus::open`].
 #[derive(Clone, Debug)]
@@ -146,11 +152,14 @@ impl Drop for SocketCanBus {
 
 fn open_socket(cfg: &SocketCanConfig) -> Result<AsyncSocket, SocketCanError> {
     let iface = &cfg.iface;
-    let sock = AsyncSocket::open(iface).map_err(|source| SocketCanError::Open { iface: iface.clone(), source })?;
+    let sock =
+        socketcan::CanSocket::open(iface).map_err(|source| SocketCanError::Open { iface: iface.clone(), source })?;
     let conf = |what: &'static str| move |source| SocketCanError::Configure { iface: iface.clone(), what, source };
     sock.set_error_filter(cfg.error_mask & class::ALL).map_err(conf("CAN_RAW_ERR_FILTER"))?;
     sock.set_recv_timestamp(true).map_err(conf("SO_TIMESTAMPNS"))?;
-    Ok(sock)
+    sock.set_nonblocking(true).map_err(conf("O_NONBLOCK"))?;
+    AsyncFd::with_interest(sock, Interest::READABLE | Interest::WRITABLE | Interest::ERROR)
+        .map_err(conf("tokio registration"))
 }
 
 /// Whether `iface` exists and has IFF_UP set (`/sys/class/net/IFACE/flags`).
@@ -216,7 +225,10 @@ fn mono_from_kernel(ts_real_ns: Option<u64>, stats: &BusStats) -> u64 {
 }
 
 fn is_interface_gone(e: &io::Error) -> bool {
-    matches!(e.raw_os_error(), Some(libc::ENETDOWN) | Some(libc::ENODEV) | Some(libc::ENXIO) | Some(libc::EBADF))
+    matches!(
+        e.raw_os_error(),
+        Some(libc::ENETDOWN) | Some(libc::ENODEV) | Some(libc::ENXIO) | Some(libc::EADDRNOTAVAIL) | Some(libc::EBADF)
+    )
 }
 
 fn errno(e: &io::Error) -> i32 {
@@ -273,7 +285,7 @@ async fn serve(
     loop {
         tokio::select! {
             biased;
-            r = sock.read_frame_with_timestamps() => match r {
+            r = sock.async_io(Interest::READABLE | Interest::ERROR, |s| s.read_frame_with_timestamps()) => match r {
                 Ok((frame, ts)) => {
                     let ts_ns = ts.socket.and_then(|t| t.duration_since(UNIX_EPOCH).ok())
                         .map(|d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX));
@@ -313,10 +325,11 @@ async fn write(sock: &AsyncSocket, f: &CanFrame, ev_tx: &mpsc::Sender<BusEvent>,
         push(ev_tx, stats, BusEvent::Error { t_ns: monotonic_ns(), error });
         return None;
     };
-    let mut r = sock.try_write_frame(ScFrame::Data(sf));
+    let mut r = sock.get_ref().write_frame(&sf);
     if matches!(&r, Err(e) if e.kind() == io::ErrorKind::WouldBlock) {
         // socket buffer full: wait briefly for room, a late command is useless
-        r = match tokio::time::timeout(Duration::from_millis(5), sock.write_frame(ScFrame::Data(sf))).await {
+        let wait = sock.async_io(Interest::WRITABLE, |s| s.write_frame(&sf));
+        r = match tokio::time::timeout(Duration::from_millis(5), wait).await {
             Ok(r) => r,
             Err(_) => Err(io::Error::from_raw_os_error(libc::EAGAIN)),
         };

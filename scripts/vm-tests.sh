@@ -1,0 +1,79 @@
+#!/usr/bin/env bash
+# vm-tests.sh: builds the SocketCAN test binaries and runs them inside a
+# throw-away qemu VM with vcan0 and vcan1 (scripts/run-in-vcan-vm.sh), in one
+# boot. Exits non-zero if any test fails or the VM does not report.
+#
+#   scripts/vm-tests.sh [--test NAME]...   (default: --test socketcan_vm)
+#
+# Outside the VM these tests are #[ignore]d; here they run with
+# --include-ignored and E2E_STEER_IN_VCAN_VM=1, and fail if vcan0 is missing.
+# Kernel and busybox are cached under ${VCANVM_CACHE:-$HOME/.cache/vcanvm}.
+# Needs: cargo, qemu-system-x86_64 (apt: qemu-system-x86), apt-get download
+# access to a Debian bookworm mirror on first use (kernel, busybox-static).
+#
+# Internal: `vm-tests.sh --guest BIN...` is what runs inside the VM.
+set -euo pipefail
+
+if [ "${1:-}" = --guest ]; then
+  shift
+  export E2E_STEER_IN_VCAN_VM=1
+  failed=0
+  summary=()
+  for bin in "$@"; do
+    name=${bin##*/}
+    echo "=== [vm] $name"
+    set +e
+    "$bin" --include-ignored --test-threads=1 2>&1 | tee /tmp/vm-test.out
+    rc=${PIPESTATUS[0]}
+    set -e
+    line=$(grep -E '^test result:' /tmp/vm-test.out | tail -1 || true)
+    summary+=("$name: ${line:-no test summary} (exit $rc)")
+    [ "$rc" = 0 ] || failed=1
+  done
+  echo "=== [vm] summary"
+  printf '  %s\n' "${summary[@]}"
+  exit "$failed"
+fi
+
+root=$(cd "$(dirname "$0")/.." && pwd)
+cd "$root"
+export VCANVM_CACHE=${VCANVM_CACHE:-$HOME/.cache/vcanvm}
+export VCANVM_IFACES=${VCANVM_IFACES:-"vcan0 vcan1"}
+# the payload must not need more than this (a hung test must not eat CI)
+export VCANVM_TIMEOUT=${VCANVM_TIMEOUT:-240}
+
+tests=()
+while [ $# -gt 0 ]; do
+  case $1 in
+    --test) tests+=(--test "$2"); shift 2 ;;
+    *) echo "usage: $0 [--test NAME]..." >&2; exit 2 ;;
+  esac
+done
+[ ${#tests[@]} -gt 0 ] || tests=(--test socketcan_vm)
+
+t0=$(date +%s.%N)
+# Build; collect the test executables from cargo's JSON messages.
+mapfile -t bins < <(cargo test --no-run "${tests[@]}" --message-format=json 2>/dev/null |
+  grep '"reason":"compiler-artifact"' | grep -E '"profile":\{[^}]*"test":true\}' |
+  sed -n 's/.*"executable":"\([^"]*\)".*/\1/p')
+if [ ${#bins[@]} -eq 0 ]; then
+  echo "[vm-tests] build failed or no test binaries; cargo says:" >&2
+  cargo test --no-run "${tests[@]}" >&2 || true
+  exit 1
+fi
+t1=$(date +%s.%N)
+echo "[vm-tests] built ${#bins[@]} test binary(ies) in $(awk -v a="$t0" -v b="$t1" 'BEGIN{printf "%.1f", b-a}') s"
+
+set +e
+"$root/scripts/run-in-vcan-vm.sh" "$root/scripts/vm-tests.sh" --guest "${bins[@]}"
+rc=$?
+set -e
+t2=$(date +%s.%N)
+echo "[vm-tests] VM step (boot + tests + poweroff) took $(awk -v a="$t1" -v b="$t2" 'BEGIN{printf "%.1f", b-a}') s; exit $rc"
+case $rc in
+  0) ;;
+  124) echo "[vm-tests] FAILED: VM timed out after ${VCANVM_TIMEOUT}s" >&2 ;;
+  125) echo "[vm-tests] FAILED: VM setup failed (see the console log above)" >&2 ;;
+  *) echo "[vm-tests] FAILED: tests failed in the VM" >&2 ;;
+esac
+exit "$rc"
