@@ -3,7 +3,7 @@
 # throw-away qemu VM with vcan0 and vcan1 (scripts/run-in-vcan-vm.sh), in one
 # boot. Exits non-zero if any test fails or the VM does not report.
 #
-#   scripts/vm-tests.sh [--test NAME]...   (default: --test socketcan_vm)
+#   scripts/vm-tests.sh [--test NAME]...   (default: --test socketcan_vm --test pacmod_vcan_vm)
 #
 # Outside the VM these tests are #[ignore]d; here they run with
 # --include-ignored and E2E_STEER_IN_VCAN_VM=1, and fail if vcan0 is missing.
@@ -23,7 +23,7 @@ if [ "${1:-}" = --guest ]; then
     name=${bin##*/}
     echo "=== [vm] $name"
     set +e
-    "$bin" --include-ignored --test-threads=1 2>&1 | tee /tmp/vm-test.out
+    "$bin" --include-ignored --test-threads=1 --nocapture 2>&1 | tee /tmp/vm-test.out
     rc=${PIPESTATUS[0]}
     set -e
     line=$(grep -E '^test result:' /tmp/vm-test.out | tail -1 || true)
@@ -49,7 +49,7 @@ while [ $# -gt 0 ]; do
     *) echo "usage: $0 [--test NAME]..." >&2; exit 2 ;;
   esac
 done
-[ ${#tests[@]} -gt 0 ] || tests=(--test socketcan_vm)
+[ ${#tests[@]} -gt 0 ] || tests=(--test socketcan_vm --test pacmod_vcan_vm)
 
 t0=$(date +%s.%N)
 # Build; collect the test executables from cargo's JSON messages.

@@ -6,6 +6,7 @@ pub mod bus;
 pub mod candump;
 pub mod clock;
 pub mod driver;
+pub mod endpoints;
 pub mod error_frame;
 pub mod frame;
 pub mod inproc;

@@ -158,8 +158,11 @@ fn open_socket(cfg: &SocketCanConfig) -> Result<AsyncSocket, SocketCanError> {
     sock.set_error_filter(cfg.error_mask & class::ALL).map_err(conf("CAN_RAW_ERR_FILTER"))?;
     sock.set_recv_timestamp(true).map_err(conf("SO_TIMESTAMPNS"))?;
     sock.set_nonblocking(true).map_err(conf("O_NONBLOCK"))?;
-    AsyncFd::with_interest(sock, Interest::READABLE | Interest::WRITABLE | Interest::ERROR)
-        .map_err(conf("tokio registration"))
+    // SAFETY: the CanSocket owns its fd; it is moved into the AsyncFd, which
+    // deregisters it before the socket (and its fd) is dropped, and nothing
+    // else closes or replaces that fd meanwhile.
+    unsafe { AsyncFd::register_with_interest(sock, Interest::READABLE | Interest::WRITABLE | Interest::ERROR) }
+        .map_err(|e| SocketCanError::Configure { iface: iface.clone(), what: "tokio registration", source: e.into_parts().1 })
 }
 
 /// Whether `iface` exists and has IFF_UP set (`/sys/class/net/IFACE/flags`).
