@@ -3,6 +3,9 @@
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+mod can;
+mod pacmod_sim;
+
 #[derive(Parser, Debug)]
 #[command(name = "e2e-steer", version, about = "End-to-end neural steering over PACMod 3", long_about = None)]
 struct Cli {
@@ -17,6 +20,10 @@ struct Cli {
 enum Command {
     /// Print what this build supports (ROS 2 distribution, DBC versions, formulations).
     Info,
+    /// CAN tools for the car: decode PACMod frames, check which reports arrive.
+    Can(can::CanArgs),
+    /// Run the simulated PACMod on a CAN interface (HIL, bench tests).
+    PacmodSim(pacmod_sim::PacmodSimArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -24,6 +31,8 @@ pub fn main() -> ExitCode {
     init_tracing(&cli.log);
     let result: anyhow::Result<()> = match cli.command {
         Command::Info => info(),
+        Command::Can(args) => can::run(args),
+        Command::PacmodSim(args) => pacmod_sim::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
