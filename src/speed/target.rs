@@ -148,7 +148,13 @@ mod tests {
             let a = (st.speed_m_s - prev_v) / dt;
             assert!(a <= 1.0 + 1e-6 && a >= -1.5 - 1e-6, "accel {a}");
             assert!(st.accel_m_s2 <= 1.0 + 1e-9);
-            assert!((st.accel_m_s2 - prev_a).abs() <= 1.0 * dt + 1e-9, "jerk {} {} {}", st.speed_m_s, st.accel_m_s2, prev_a);
+            assert!(
+                (st.accel_m_s2 - prev_a).abs() <= 1.0 * dt + 1e-9,
+                "jerk {} {} {}",
+                st.speed_m_s,
+                st.accel_m_s2,
+                prev_a
+            );
             assert!(st.speed_m_s <= 8.0 + 1e-9, "overshoot {}", st.speed_m_s);
             prev_v = st.speed_m_s;
             prev_a = st.accel_m_s2;
