@@ -67,7 +67,7 @@ impl LongitudinalPlant {
 
     /// Advance by `dt_s` with constant pedal ratios (clamped to 0..1).
     pub fn step(&mut self, accel_ratio: f64, brake_ratio: f64, dt_s: f64) {
-        if !(dt_s > 0.0) {
+        if dt_s.is_nan() || dt_s <= 0.0 {
             return;
         }
         let a_in = if accel_ratio.is_finite() {

@@ -146,7 +146,7 @@ mod tests {
             let st = s.update(8.0, t);
             let dt = dt_ns as f64 * 1e-9;
             let a = (st.speed_m_s - prev_v) / dt;
-            assert!(a <= 1.0 + 1e-6 && a >= -1.5 - 1e-6, "accel {a}");
+            assert!((-1.5 - 1e-6..=1.0 + 1e-6).contains(&a), "accel {a}");
             assert!(st.accel_m_s2 <= 1.0 + 1e-9);
             assert!(
                 (st.accel_m_s2 - prev_a).abs() <= 1.0 * dt + 1e-9,

@@ -233,6 +233,10 @@ impl Trajectory {
                 .steering
                 .map(|c| field(&rec, c, path, line))
                 .transpose()?;
+            // Integer nanoseconds are taken exactly; anything else via f64.
+            let exact_ns = cols
+                .t_ns
+                .and_then(|(i, _)| rec.get(i).and_then(|r| r.trim().parse::<u64>().ok()));
             let time = match (cols.t_ns, cols.t) {
                 (Some(c), _) => Some((c.1, field(&rec, c, path, line)?)),
                 (None, Some(c)) => Some((c.1, field(&rec, c, path, line)? * 1e9)),
@@ -241,7 +245,7 @@ impl Trajectory {
             let t_ns = match time {
                 None => None,
                 Some((column, ns)) => {
-                    if !(0.0..1.8e19).contains(&ns) {
+                    if exact_ns.is_none() && !(0.0..1.8e19).contains(&ns) {
                         return Err(TrajectoryError::TimeOutOfRange {
                             path: path.to_path_buf(),
                             line,
@@ -249,7 +253,7 @@ impl Trajectory {
                             value: ns,
                         });
                     }
-                    let t_ns = ns.round() as u64;
+                    let t_ns = exact_ns.unwrap_or(ns.round() as u64);
                     if let Some(prev_ns) = prev_t_ns {
                         if t_ns <= prev_ns {
                             return Err(TrajectoryError::TimeNotIncreasing {
@@ -345,8 +349,8 @@ impl Trajectory {
         Ok(Self { points })
     }
 
-    /// Write in the documented format: `t,x,y,yaw,speed[,steering_angle]`
-    /// (`t` in seconds, empty when a point has no time).
+    /// Write in the documented format: `t_ns,x,y,yaw,speed[,steering_angle]`
+    /// (`t_ns` only when every point has a time; exact integer nanoseconds).
     pub fn write_csv<W: std::io::Write>(
         &self,
         writer: W,
@@ -356,22 +360,27 @@ impl Trajectory {
             path: path.to_path_buf(),
             source,
         };
-        let with_steering = self.points.iter().any(|p| p.steering_angle_rad.is_some());
+        let with_steering = self.points.iter().all(|p| p.steering_angle_rad.is_some());
+        let with_time = self.points.iter().all(|p| p.t_ns.is_some());
         let mut w = csv::Writer::from_writer(writer);
-        let mut header = vec!["t", "x", "y", "yaw", "speed"];
+        let mut header = if with_time { vec!["t_ns"] } else { vec![] };
+        header.extend(["x", "y", "yaw", "speed"]);
         if with_steering {
             header.push("steering_angle");
         }
         w.write_record(&header).map_err(werr)?;
         for p in &self.points {
-            let mut row = vec![
-                p.t_ns
-                    .map_or(String::new(), |t| format!("{:.9}", t as f64 * 1e-9)),
+            let mut row = if with_time {
+                vec![p.t_ns.map_or(String::new(), |t| t.to_string())]
+            } else {
+                vec![]
+            };
+            row.extend([
                 format!("{:.4}", p.x_m),
                 format!("{:.4}", p.y_m),
                 format!("{:.6}", p.yaw_rad),
                 format!("{:.4}", p.speed_m_s),
-            ];
+            ]);
             if with_steering {
                 row.push(
                     p.steering_angle_rad
@@ -486,9 +495,9 @@ mod tests {
         assert_eq!(back.len(), 12);
         for (a, b) in traj.points().iter().zip(back.points()) {
             assert!((a.x_m - b.x_m).abs() < 1e-6 && (a.speed_m_s - b.speed_m_s).abs() < 1e-6);
-            // seconds with 9 decimals on a 1.7e9 s epoch: f64 keeps ~0.3 us.
-            let dt = a.t_ns.unwrap().abs_diff(b.t_ns.unwrap());
-            assert!(dt < 1_000, "{dt}");
+            assert_eq!(a.t_ns, b.t_ns);
+            let (sa, sb) = (a.steering_angle_rad.unwrap(), b.steering_angle_rad.unwrap());
+            assert!((sa - sb).abs() < 1e-6);
         }
     }
 }
