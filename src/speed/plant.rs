@@ -119,6 +119,24 @@ impl LongitudinalPlant {
     }
 }
 
+/// The simulated PACMod's plant hook: a pedal is `Some` while the PACMod
+/// drives it; `None` (the human's foot) is modelled as released, so a
+/// disengaged car coasts.
+impl crate::pacmod::sim::LongitudinalPlant for LongitudinalPlant {
+    fn step(&mut self, accel_pedal: Option<f64>, brake_pedal: Option<f64>, dt_s: f64) {
+        Self::step(
+            self,
+            accel_pedal.unwrap_or(0.0),
+            brake_pedal.unwrap_or(0.0),
+            dt_s,
+        );
+    }
+
+    fn speed_m_s(&self) -> f64 {
+        self.speed_m_s
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
