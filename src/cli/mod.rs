@@ -5,6 +5,7 @@ use std::process::ExitCode;
 
 mod can;
 mod pacmod_sim;
+mod trajectory;
 
 #[derive(Parser, Debug)]
 #[command(name = "e2e-steer", version, about = "End-to-end neural steering over PACMod 3", long_about = None)]
@@ -24,6 +25,9 @@ enum Command {
     Can(can::CanArgs),
     /// Run the simulated PACMod on a CAN interface (HIL, bench tests).
     PacmodSim(pacmod_sim::PacmodSimArgs),
+    /// Expert trajectories: extract one from a rosbag2 recording, check a file.
+    #[command(subcommand)]
+    Trajectory(trajectory::TrajectoryCommand),
 }
 
 pub fn main() -> ExitCode {
@@ -33,6 +37,7 @@ pub fn main() -> ExitCode {
         Command::Info => info(),
         Command::Can(args) => can::run(args),
         Command::PacmodSim(args) => pacmod_sim::run(args),
+        Command::Trajectory(cmd) => trajectory::run(cmd),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
