@@ -1,6 +1,8 @@
 //! Command-line interface: one file per subcommand.
 
 use clap::{Parser, Subcommand};
+
+mod infer;
 use std::process::ExitCode;
 
 #[derive(Parser, Debug)]
@@ -17,6 +19,8 @@ struct Cli {
 enum Command {
     /// Print what this build supports (ROS 2 distribution, DBC versions, formulations).
     Info,
+    /// Run a model on JPEG/PNG frames; one JSON line per image.
+    Infer(infer::InferArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -24,6 +28,7 @@ pub fn main() -> ExitCode {
     init_tracing(&cli.log);
     let result: anyhow::Result<()> = match cli.command {
         Command::Info => info(),
+        Command::Infer(args) => infer::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -251,6 +251,8 @@ fn optimise(typed: TypedModel, enabled: bool, path: &Path) -> (TypedModel, bool)
             .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
             .unwrap_or_else(|| "panic".into()),
     };
+    // tract's message can embed a dump of the whole patch: keep the first line.
+    let why: String = why.lines().next().unwrap_or("").chars().take(300).collect();
     tracing::warn!(
         model = %path.display(),
         reason = %why,

@@ -1,0 +1,83 @@
+//! p50 / p99 latency of JPEG 1920x1208 -> angle, one thread, per model file
+//! and per JPEG decoder (the targets: p50 <= 5 ms, p99 <= 8 ms).
+//! Run: `cargo bench --bench latency` (env LATENCY_ITERS, default 300).
+//! Prints one JSON object per line.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use e2e_steer::camera::JpegDecoderKind;
+use e2e_steer::config::Params;
+use e2e_steer::model::SteeringModel;
+use e2e_steer::preprocess::{PreprocessParams, Preprocessor};
+
+fn pct(sorted: &[f64], p: f64) -> f64 {
+    let i = ((sorted.len() as f64 - 1.0) * p).round() as usize;
+    sorted[i]
+}
+
+fn summary(label: &str, what: &str, mut us: Vec<f64>) {
+    us.sort_by(f64::total_cmp);
+    println!(
+        "{}",
+        serde_json::json!({
+            "bench": what, "name": label, "n": us.len(),
+            "p50_ms": pct(&us, 0.5) / 1e3, "p99_ms": pct(&us, 0.99) / 1e3,
+            "mean_ms": us.iter().sum::<f64>() / us.len() as f64 / 1e3,
+        })
+    );
+}
+
+fn main() {
+    // `cargo bench` passes `--bench`; ignore arguments.
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let iters: usize = std::env::var("LATENCY_ITERS").ok().and_then(|v| v.parse().ok()).unwrap_or(300);
+    let frames: Vec<Vec<u8>> = ["left_curve", "right_curve", "shadows", "straight"]
+        .iter()
+        .map(|n| std::fs::read(root.join(format!("tests/data/frames/{n}.jpg"))).expect("frame"))
+        .collect();
+
+    for kind in JpegDecoderKind::ALL {
+        let params = PreprocessParams {
+            jpeg_decoder: kind,
+            ..PreprocessParams::default()
+        };
+        let mut pre = Preprocessor::new(&params).expect("preprocessor");
+        let mut us = Vec::with_capacity(iters);
+        for i in 0..iters + 10 {
+            let t = Instant::now();
+            pre.process_jpeg(&frames[i % frames.len()]).expect("decode");
+            if i >= 10 {
+                us.push(t.elapsed().as_secs_f64() * 1e6);
+            }
+        }
+        summary(kind.name(), "jpeg_to_tensor", us);
+    }
+
+    let mut files: Vec<_> = std::fs::read_dir(root.join("launch-configs"))
+        .expect("launch-configs")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("infer-")))
+        .collect();
+    files.sort();
+    for f in files {
+        let name = f.file_stem().unwrap().to_string_lossy().trim_start_matches("infer-").to_string();
+        let params = Params::from_file(&f).expect("params");
+        let mut pre = Preprocessor::new(&params.preprocess).expect("preprocessor");
+        let mut model = SteeringModel::load(&params.model).expect("model");
+        let (mut total, mut infer) = (Vec::with_capacity(iters), Vec::with_capacity(iters));
+        for i in 0..iters + 10 {
+            let t0 = Instant::now();
+            let tensor = pre.process_jpeg(&frames[i % frames.len()]).expect("decode");
+            let t1 = Instant::now();
+            model.infer(tensor).expect("infer");
+            let t2 = Instant::now();
+            if i >= 10 {
+                total.push((t2 - t0).as_secs_f64() * 1e6);
+                infer.push((t2 - t1).as_secs_f64() * 1e6);
+            }
+        }
+        summary(&name, "inference", infer);
+        summary(&name, "jpeg_to_angle", total);
+    }
+}

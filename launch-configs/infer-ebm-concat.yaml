@@ -1,0 +1,10 @@
+# e2e-steer infer --params launch-configs/infer-ebm-concat.yaml tests/data/frames/*.jpg
+# EBM in the reference export's Expand+Concat form; tract's optimiser fails on it, the node falls back to unoptimised.
+e2e_steer:
+  ros__parameters:
+    preprocess:
+      jpeg_decoder: turbojpeg_crop
+    model:
+      path: ../models/ebm_concat.onnx
+      formulation: steering
+      output: steering
