@@ -1,0 +1,216 @@
+//! Model reference checks: tract vs onnxruntime on every model file (20
+//! random inputs, 1e-4), graph-decoded vs raw head + Rust decoding (same
+//! angle), and typed errors for bad model files and parameters.
+//! The onnxruntime checks need E2E_STEER_PYTHON.
+
+mod common;
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use common::*;
+use e2e_steer::config::Params;
+use e2e_steer::model::{decode, Distribution, Formulation, ModelError, ModelParams, SteeringModel};
+use e2e_steer::preprocess::Preprocessor;
+use rand::{Rng, SeedableRng};
+use tract_onnx::prelude::*;
+
+const N: usize = 20;
+const LEN: usize = 3 * 68 * 264;
+
+fn inputs() -> Vec<f32> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(42);
+    (0..N * LEN).map(|_| rng.random::<f32>()).collect()
+}
+
+fn model_files() -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(root().join("models"))
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "onnx"))
+        .collect();
+    v.sort();
+    assert!(v.len() >= 9, "expected the 9 model files, found {v:?}");
+    v
+}
+
+fn params(name: &str) -> Params {
+    Params::from_file(&root().join(format!("launch-configs/infer-{name}.yaml"))).unwrap()
+}
+
+/// All outputs of a model file with tract (optimised where tract can).
+fn tract_outputs(path: &PathBuf, x: &[f32]) -> Vec<(String, Vec<f32>)> {
+    let model = tract_onnx::onnx()
+        .model_for_path(path)
+        .unwrap()
+        .with_input_fact(0, f32::fact([1, 3, 68, 264]).into())
+        .unwrap()
+        .into_typed()
+        .unwrap();
+    let names: Vec<String> = model
+        .output_outlets()
+        .unwrap()
+        .iter()
+        .map(|&o| model.outlet_label(o).map(str::to_owned).unwrap_or_else(|| model.node(o.node).name.clone()))
+        .collect();
+    let opt = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| model.clone().into_optimized()));
+    let model = match opt {
+        Ok(Ok(m)) => m,
+        _ => model,
+    };
+    let plan = model.into_runnable().unwrap();
+    let mut all: Vec<(String, Vec<f32>)> = names.iter().map(|n| (n.clone(), Vec::new())).collect();
+    for sample in x.chunks_exact(LEN) {
+        let t = Tensor::from_shape(&[1, 3, 68, 264], sample).unwrap();
+        let out = plan.run(tvec![t.into_tvalue()]).unwrap();
+        for (slot, o) in all.iter_mut().zip(out.iter()) {
+            slot.1.extend_from_slice(o.try_as_plain_ram().unwrap().as_slice::<f32>().unwrap());
+        }
+    }
+    all
+}
+
+#[derive(serde::Deserialize)]
+struct OrtOut {
+    outputs: BTreeMap<String, Vec<Vec<f32>>>,
+}
+
+#[test]
+fn tract_matches_onnxruntime_on_every_model_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let x = inputs();
+    let input = dir.path().join("x.f32");
+    write_f32(&input, &x);
+    for file in model_files() {
+        let json = run_tool(
+            "ort_reference.py",
+            &[file.to_str().unwrap(), input.to_str().unwrap(), &N.to_string()],
+        );
+        let ort: OrtOut = serde_json::from_str(&json).unwrap();
+        let ours = tract_outputs(&file, &x);
+        assert_eq!(ours.len(), ort.outputs.len(), "{}: output count", file.display());
+        for (name, values) in ours {
+            let reference: Vec<f32> = ort.outputs[&name].iter().flatten().copied().collect();
+            assert_eq!(values.len(), reference.len(), "{}: {name} length", file.display());
+            // Tolerance: 1e-4 relative to the output's scale (the largest
+            // |value| of that output over all samples, at least 1).
+            let scale = reference.iter().fold(1f32, |m, v| m.max(v.abs()));
+            let (abs, at) = max_abs_diff(&values, &reference);
+            let worst = abs / scale;
+            eprintln!(
+                "tract vs onnxruntime, {} `{name}`: {N} inputs, max |diff| {abs:.2e} (ref value {:.4}), output scale {scale:.3}, relative {worst:.2e}",
+                file.file_name().unwrap().to_string_lossy(),
+                reference[at]
+            );
+            assert!(worst <= 1e-4, "{}: {name}: {worst}", file.display());
+        }
+        // The node's decoded angle equals the decoding of onnxruntime's outputs.
+        let grid = decode::Grid { min: -4.5, max: 4.5, n: 512 };
+        let stem = file.file_stem().unwrap().to_string_lossy().replace('_', "-");
+        let mut model = SteeringModel::load(&params(&stem).model).unwrap();
+        for (s, sample) in x.chunks_exact(LEN).enumerate() {
+            let o = |n: &str| &ort.outputs[n][s];
+            let want = match model.formulation() {
+                Formulation::Steering => o("steering")[0],
+                Formulation::Regression => o("raw")[0],
+                Formulation::Classification => decode::classification_angle(&grid, o("logits")).unwrap(),
+                Formulation::Ebm => decode::ebm_angle(&grid, o("energies")).unwrap(),
+                Formulation::Mdn => decode::mdn_angle(o("weights"), o("means")).unwrap(),
+            };
+            let got = model.infer(sample).unwrap().angle_rad;
+            assert!((got - want).abs() <= 1e-4, "{stem} sample {s}: {got} vs onnxruntime {want}");
+        }
+    }
+}
+
+#[test]
+fn graph_decoding_equals_raw_head_plus_node_decoding() {
+    let x = inputs();
+    let mut frames: Vec<Vec<f32>> = x.chunks_exact(LEN).map(<[f32]>::to_vec).collect();
+    let mut pre = Preprocessor::new(&params("regression").preprocess).unwrap();
+    for f in sample_frames() {
+        frames.push(pre.process_encoded(&std::fs::read(f).unwrap()).unwrap().to_vec());
+    }
+    for (graph, raw) in [
+        ("regression", "regression-raw"),
+        ("classification", "classification-logits"),
+        ("mdn", "mdn-raw"),
+        ("ebm", "ebm-energies"),
+        ("ebm-concat", "ebm-energies"),
+    ] {
+        let mut g = SteeringModel::load(&params(graph).model).unwrap();
+        let mut r = SteeringModel::load(&params(raw).model).unwrap();
+        let mut distinct = std::collections::BTreeSet::new();
+        for (i, f) in frames.iter().enumerate() {
+            let a = g.infer(f).unwrap().angle_rad;
+            let pr = r.infer(f).unwrap();
+            assert_eq!(a, pr.angle_rad, "{graph} vs {raw}, input {i}");
+            distinct.insert(a.to_bits());
+            if graph == "ebm" {
+                let pg = g.infer(f).unwrap();
+                assert!(matches!(pg.distribution, Distribution::Grid { .. }), "ebm.onnx exposes energies");
+            }
+        }
+        // The check means something only if the angles vary.
+        assert!(distinct.len() > 3, "{graph}: only {} distinct angles", distinct.len());
+    }
+    let ebm_concat = SteeringModel::load(&params("ebm-concat").model).unwrap();
+    eprintln!("ebm_concat.onnx optimised by tract: {}", ebm_concat.is_optimized());
+}
+
+#[test]
+fn bad_model_files_and_contracts_are_typed_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = |name: &str| root().join("models").join(name);
+    let base = |path: PathBuf, f: Formulation| ModelParams {
+        path,
+        formulation: f,
+        ..ModelParams::default()
+    };
+    // Not an ONNX file.
+    let junk = dir.path().join("junk.onnx");
+    std::fs::write(&junk, b"this is not a protobuf").unwrap();
+    let e = SteeringModel::load(&base(junk.clone(), Formulation::Steering)).unwrap_err();
+    assert!(matches!(e, ModelError::Load { .. }) && e.to_string().contains("junk.onnx"), "{e}");
+    // Missing file.
+    let e = SteeringModel::load(&base(dir.path().join("nope.onnx"), Formulation::Steering)).unwrap_err();
+    assert!(matches!(e, ModelError::Load { .. }), "{e}");
+    // Wrong input name.
+    let e = SteeringModel::load(&ModelParams {
+        input_name: "image".into(),
+        ..base(model("regression.onnx"), Formulation::Steering)
+    })
+    .unwrap_err();
+    assert!(matches!(e, ModelError::Input { .. }) && e.to_string().contains("`image`"), "{e}");
+    // Wrong input size.
+    let e = SteeringModel::load(&ModelParams {
+        input_width: 200,
+        ..base(model("regression.onnx"), Formulation::Steering)
+    })
+    .unwrap_err();
+    assert!(matches!(e, ModelError::Input { .. }), "{e}");
+    // Formulation does not fit the outputs.
+    for (file, f) in [
+        ("regression.onnx", Formulation::Classification),
+        ("classification_logits.onnx", Formulation::Steering),
+        ("classification_logits.onnx", Formulation::Mdn),
+        ("ebm_energies.onnx", Formulation::Regression),
+    ] {
+        let e = SteeringModel::load(&base(model(file), f)).unwrap_err();
+        assert!(matches!(e, ModelError::Output { .. }), "{file} as {f:?}: {e}");
+        assert!(e.to_string().contains(file), "{e}");
+    }
+    let e = SteeringModel::load(&ModelParams {
+        grid_n: 256,
+        ..base(model("ebm_energies.onnx"), Formulation::Ebm)
+    })
+    .unwrap_err();
+    assert!(e.to_string().contains("[1, 256]"), "{e}");
+    // Wrong input length at run time.
+    let mut m = SteeringModel::load(&base(model("regression.onnx"), Formulation::Steering)).unwrap();
+    assert!(matches!(m.infer(&[0.0; 10]), Err(ModelError::InputLength { got: 10, .. })));
+    // Non-finite input propagates to a non-finite output: an error, never an angle.
+    let nan = vec![f32::NAN; LEN];
+    assert!(matches!(m.infer(&nan), Err(ModelError::NonFinite { .. })));
+    assert!(m.infer(&vec![0.5; LEN]).is_ok());
+}
