@@ -25,11 +25,19 @@ fn configs() -> Vec<(String, Params)> {
     let mut files: Vec<_> = std::fs::read_dir(root().join("launch-configs"))
         .expect("launch-configs")
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("infer-")))
+        .filter(|p| {
+            p.file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with("infer-"))
+        })
         .collect();
     files.sort();
     for f in files {
-        let name = f.file_stem().unwrap().to_string_lossy().trim_start_matches("infer-").to_string();
+        let name = f
+            .file_stem()
+            .unwrap()
+            .to_string_lossy()
+            .trim_start_matches("infer-")
+            .to_string();
         out.push((name, Params::from_file(Path::new(&f)).expect("params")));
     }
     out
@@ -44,7 +52,9 @@ fn jpeg_to_tensor(c: &mut Criterion) {
             ..PreprocessParams::default()
         };
         let mut pre = Preprocessor::new(&params).expect("preprocessor");
-        g.bench_function(kind.name(), |b| b.iter(|| black_box(pre.process_jpeg(black_box(&jpeg)).map(|t| t[0]).ok())));
+        g.bench_function(kind.name(), |b| {
+            b.iter(|| black_box(pre.process_jpeg(black_box(&jpeg)).map(|t| t[0]).ok()))
+        });
     }
     g.finish();
 }
@@ -56,7 +66,9 @@ fn inference(c: &mut Criterion) {
         let mut pre = Preprocessor::new(&params.preprocess).expect("preprocessor");
         let tensor = pre.process_jpeg(&jpeg).expect("frame").to_vec();
         let mut model = SteeringModel::load(&params.model).expect("model");
-        g.bench_function(&name, |b| b.iter(|| black_box(model.infer(black_box(&tensor)).map(|p| p.angle_rad).ok())));
+        g.bench_function(&name, |b| {
+            b.iter(|| black_box(model.infer(black_box(&tensor)).map(|p| p.angle_rad).ok()))
+        });
     }
     g.finish();
 }

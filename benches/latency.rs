@@ -31,7 +31,10 @@ fn summary(label: &str, what: &str, mut us: Vec<f64>) {
 fn main() {
     // `cargo bench` passes `--bench`; ignore arguments.
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    let iters: usize = std::env::var("LATENCY_ITERS").ok().and_then(|v| v.parse().ok()).unwrap_or(300);
+    let iters: usize = std::env::var("LATENCY_ITERS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(300);
     let frames: Vec<Vec<u8>> = ["left_curve", "right_curve", "shadows", "straight"]
         .iter()
         .map(|n| std::fs::read(root.join(format!("tests/data/frames/{n}.jpg"))).expect("frame"))
@@ -57,11 +60,19 @@ fn main() {
     let mut files: Vec<_> = std::fs::read_dir(root.join("launch-configs"))
         .expect("launch-configs")
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("infer-")))
+        .filter(|p| {
+            p.file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with("infer-"))
+        })
         .collect();
     files.sort();
     for f in files {
-        let name = f.file_stem().unwrap().to_string_lossy().trim_start_matches("infer-").to_string();
+        let name = f
+            .file_stem()
+            .unwrap()
+            .to_string_lossy()
+            .trim_start_matches("infer-")
+            .to_string();
         let params = Params::from_file(&f).expect("params");
         let mut pre = Preprocessor::new(&params.preprocess).expect("preprocessor");
         let mut model = SteeringModel::load(&params.model).expect("model");

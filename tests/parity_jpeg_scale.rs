@@ -24,14 +24,24 @@ fn reduced_scale_jpeg_differences_in_pixels_and_angles() {
             ..PreprocessParams::default()
         })
         .unwrap();
-        frames.iter().map(|f| pre.process_jpeg(f).unwrap().to_vec()).collect::<Vec<_>>()
+        frames
+            .iter()
+            .map(|f| pre.process_jpeg(f).unwrap().to_vec())
+            .collect::<Vec<_>>()
     };
     let exact = tensors(JpegDecoderKind::Turbojpeg);
-    assert_eq!(exact, tensors(JpegDecoderKind::TurbojpegCrop), "crop decode must equal full decode");
+    assert_eq!(
+        exact,
+        tensors(JpegDecoderKind::TurbojpegCrop),
+        "crop decode must equal full decode"
+    );
     let mut configs: Vec<_> = std::fs::read_dir(root().join("launch-configs"))
         .unwrap()
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("infer-")))
+        .filter(|p| {
+            p.file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with("infer-"))
+        })
         .collect();
     configs.sort();
     for kind in [
@@ -43,7 +53,11 @@ fn reduced_scale_jpeg_differences_in_pixels_and_angles() {
         let (mut max, mut sum, mut n) = (0f32, 0f64, 0usize);
         for (a, b) in exact.iter().zip(&other) {
             max = max.max(max_abs_diff(a, b).0);
-            sum += a.iter().zip(b).map(|(x, y)| (x - y).abs() as f64).sum::<f64>();
+            sum += a
+                .iter()
+                .zip(b)
+                .map(|(x, y)| (x - y).abs() as f64)
+                .sum::<f64>();
             n += a.len();
         }
         eprintln!(
@@ -52,7 +66,11 @@ fn reduced_scale_jpeg_differences_in_pixels_and_angles() {
             max * 255.0,
             sum / n as f64 * 255.0
         );
-        assert!(max < 0.5, "{}: implausible pixel difference {max}", kind.name());
+        assert!(
+            max < 0.5,
+            "{}: implausible pixel difference {max}",
+            kind.name()
+        );
         for cfg in &configs {
             let params = Params::from_file(cfg).unwrap();
             let mut model = SteeringModel::load(&params.model).unwrap();

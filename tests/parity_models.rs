@@ -51,9 +51,16 @@ fn tract_outputs(path: &PathBuf, x: &[f32]) -> Vec<(String, Vec<f32>)> {
         .output_outlets()
         .unwrap()
         .iter()
-        .map(|&o| model.outlet_label(o).map(str::to_owned).unwrap_or_else(|| model.node(o.node).name.clone()))
+        .map(|&o| {
+            model
+                .outlet_label(o)
+                .map(str::to_owned)
+                .unwrap_or_else(|| model.node(o.node).name.clone())
+        })
         .collect();
-    let opt = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| model.clone().into_optimized()));
+    let opt = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        model.clone().into_optimized()
+    }));
     let model = match opt {
         Ok(Ok(m)) => m,
         _ => model,
@@ -64,7 +71,8 @@ fn tract_outputs(path: &PathBuf, x: &[f32]) -> Vec<(String, Vec<f32>)> {
         let t = Tensor::from_shape(&[1, 3, 68, 264], sample).unwrap();
         let out = plan.run(tvec![t.into_tvalue()]).unwrap();
         for (slot, o) in all.iter_mut().zip(out.iter()) {
-            slot.1.extend_from_slice(o.try_as_plain_ram().unwrap().as_slice::<f32>().unwrap());
+            slot.1
+                .extend_from_slice(o.try_as_plain_ram().unwrap().as_slice::<f32>().unwrap());
         }
     }
     all
@@ -84,14 +92,28 @@ fn tract_matches_onnxruntime_on_every_model_file() {
     for file in model_files() {
         let json = run_tool(
             "ort_reference.py",
-            &[file.to_str().unwrap(), input.to_str().unwrap(), &N.to_string()],
+            &[
+                file.to_str().unwrap(),
+                input.to_str().unwrap(),
+                &N.to_string(),
+            ],
         );
         let ort: OrtOut = serde_json::from_str(&json).unwrap();
         let ours = tract_outputs(&file, &x);
-        assert_eq!(ours.len(), ort.outputs.len(), "{}: output count", file.display());
+        assert_eq!(
+            ours.len(),
+            ort.outputs.len(),
+            "{}: output count",
+            file.display()
+        );
         for (name, values) in ours {
             let reference: Vec<f32> = ort.outputs[&name].iter().flatten().copied().collect();
-            assert_eq!(values.len(), reference.len(), "{}: {name} length", file.display());
+            assert_eq!(
+                values.len(),
+                reference.len(),
+                "{}: {name} length",
+                file.display()
+            );
             // Tolerance: 1e-4 relative to the output's scale (the largest
             // |value| of that output over all samples, at least 1).
             let scale = reference.iter().fold(1f32, |m, v| m.max(v.abs()));
@@ -105,20 +127,33 @@ fn tract_matches_onnxruntime_on_every_model_file() {
             assert!(worst <= 1e-4, "{}: {name}: {worst}", file.display());
         }
         // The node's decoded angle equals the decoding of onnxruntime's outputs.
-        let grid = decode::Grid { min: -4.5, max: 4.5, n: 512 };
-        let stem = file.file_stem().unwrap().to_string_lossy().replace('_', "-");
+        let grid = decode::Grid {
+            min: -4.5,
+            max: 4.5,
+            n: 512,
+        };
+        let stem = file
+            .file_stem()
+            .unwrap()
+            .to_string_lossy()
+            .replace('_', "-");
         let mut model = SteeringModel::load(&params(&stem).model).unwrap();
         for (s, sample) in x.chunks_exact(LEN).enumerate() {
             let o = |n: &str| &ort.outputs[n][s];
             let want = match model.formulation() {
                 Formulation::Steering => o("steering")[0],
                 Formulation::Regression => o("raw")[0],
-                Formulation::Classification => decode::classification_angle(&grid, o("logits")).unwrap(),
+                Formulation::Classification => {
+                    decode::classification_angle(&grid, o("logits")).unwrap()
+                }
                 Formulation::Ebm => decode::ebm_angle(&grid, o("energies")).unwrap(),
                 Formulation::Mdn => decode::mdn_angle(o("weights"), o("means")).unwrap(),
             };
             let got = model.infer(sample).unwrap().angle_rad;
-            assert!((got - want).abs() <= 1e-4, "{stem} sample {s}: {got} vs onnxruntime {want}");
+            assert!(
+                (got - want).abs() <= 1e-4,
+                "{stem} sample {s}: {got} vs onnxruntime {want}"
+            );
         }
     }
 }
@@ -129,7 +164,11 @@ fn graph_decoding_equals_raw_head_plus_node_decoding() {
     let mut frames: Vec<Vec<f32>> = x.chunks_exact(LEN).map(<[f32]>::to_vec).collect();
     let mut pre = Preprocessor::new(&params("regression").preprocess).unwrap();
     for f in sample_frames() {
-        frames.push(pre.process_encoded(&std::fs::read(f).unwrap()).unwrap().to_vec());
+        frames.push(
+            pre.process_encoded(&std::fs::read(f).unwrap())
+                .unwrap()
+                .to_vec(),
+        );
     }
     for (graph, raw) in [
         ("regression", "regression-raw"),
@@ -148,14 +187,24 @@ fn graph_decoding_equals_raw_head_plus_node_decoding() {
             distinct.insert(a.to_bits());
             if graph == "ebm" {
                 let pg = g.infer(f).unwrap();
-                assert!(matches!(pg.distribution, Distribution::Grid { .. }), "ebm.onnx exposes energies");
+                assert!(
+                    matches!(pg.distribution, Distribution::Grid { .. }),
+                    "ebm.onnx exposes energies"
+                );
             }
         }
         // The check means something only if the angles vary.
-        assert!(distinct.len() > 3, "{graph}: only {} distinct angles", distinct.len());
+        assert!(
+            distinct.len() > 3,
+            "{graph}: only {} distinct angles",
+            distinct.len()
+        );
     }
     let ebm_concat = SteeringModel::load(&params("ebm-concat").model).unwrap();
-    eprintln!("ebm_concat.onnx optimised by tract: {}", ebm_concat.is_optimized());
+    eprintln!(
+        "ebm_concat.onnx optimised by tract: {}",
+        ebm_concat.is_optimized()
+    );
 }
 
 #[test]
@@ -171,9 +220,13 @@ fn bad_model_files_and_contracts_are_typed_errors() {
     let junk = dir.path().join("junk.onnx");
     std::fs::write(&junk, b"this is not a protobuf").unwrap();
     let e = SteeringModel::load(&base(junk.clone(), Formulation::Steering)).unwrap_err();
-    assert!(matches!(e, ModelError::Load { .. }) && e.to_string().contains("junk.onnx"), "{e}");
+    assert!(
+        matches!(e, ModelError::Load { .. }) && e.to_string().contains("junk.onnx"),
+        "{e}"
+    );
     // Missing file.
-    let e = SteeringModel::load(&base(dir.path().join("nope.onnx"), Formulation::Steering)).unwrap_err();
+    let e = SteeringModel::load(&base(dir.path().join("nope.onnx"), Formulation::Steering))
+        .unwrap_err();
     assert!(matches!(e, ModelError::Load { .. }), "{e}");
     // Wrong input name.
     let e = SteeringModel::load(&ModelParams {
@@ -181,7 +234,10 @@ fn bad_model_files_and_contracts_are_typed_errors() {
         ..base(model("regression.onnx"), Formulation::Steering)
     })
     .unwrap_err();
-    assert!(matches!(e, ModelError::Input { .. }) && e.to_string().contains("`image`"), "{e}");
+    assert!(
+        matches!(e, ModelError::Input { .. }) && e.to_string().contains("`image`"),
+        "{e}"
+    );
     // Wrong input size.
     let e = SteeringModel::load(&ModelParams {
         input_width: 200,
@@ -197,7 +253,10 @@ fn bad_model_files_and_contracts_are_typed_errors() {
         ("ebm_energies.onnx", Formulation::Regression),
     ] {
         let e = SteeringModel::load(&base(model(file), f)).unwrap_err();
-        assert!(matches!(e, ModelError::Output { .. }), "{file} as {f:?}: {e}");
+        assert!(
+            matches!(e, ModelError::Output { .. }),
+            "{file} as {f:?}: {e}"
+        );
         assert!(e.to_string().contains(file), "{e}");
     }
     let e = SteeringModel::load(&ModelParams {
@@ -207,8 +266,12 @@ fn bad_model_files_and_contracts_are_typed_errors() {
     .unwrap_err();
     assert!(e.to_string().contains("[1, 256]"), "{e}");
     // Wrong input length at run time.
-    let mut m = SteeringModel::load(&base(model("regression.onnx"), Formulation::Steering)).unwrap();
-    assert!(matches!(m.infer(&[0.0; 10]), Err(ModelError::InputLength { got: 10, .. })));
+    let mut m =
+        SteeringModel::load(&base(model("regression.onnx"), Formulation::Steering)).unwrap();
+    assert!(matches!(
+        m.infer(&[0.0; 10]),
+        Err(ModelError::InputLength { got: 10, .. })
+    ));
     // Non-finite input propagates to a non-finite output: an error, never an angle.
     let nan = vec![f32::NAN; LEN];
     assert!(matches!(m.infer(&nan), Err(ModelError::NonFinite { .. })));

@@ -70,8 +70,17 @@ fn random_raw_images_match_opencv() {
         run_tool(
             "cv2_preprocess.py",
             &[
-                "--crop-top", &t, "--crop-bottom", &b, "--crop-left", &l, "--crop-right", &r,
-                "--out", out.to_str().unwrap(), &spec,
+                "--crop-top",
+                &t,
+                "--crop-bottom",
+                &b,
+                "--crop-left",
+                &l,
+                "--crop-right",
+                &r,
+                "--out",
+                out.to_str().unwrap(),
+                &spec,
             ],
         );
         let reference = read_f32(&out);
@@ -88,7 +97,10 @@ fn random_raw_images_match_opencv() {
         worst = worst.max(d);
         assert!(d <= 1.0 / 255.0 + 1e-7, "case {n}: max diff {d} at {i}");
         // bgr8 input gives the same tensor.
-        let bgr: Vec<u8> = rgb.chunks_exact(3).flat_map(|p| [p[2], p[1], p[0]]).collect();
+        let bgr: Vec<u8> = rgb
+            .chunks_exact(3)
+            .flat_map(|p| [p[2], p[1], p[0]])
+            .collect();
         let ours_bgr = pre.process_raw(w, h, w * 3, "bgr8", &bgr).unwrap();
         assert_eq!(ours, ours_bgr);
     }
@@ -102,7 +114,10 @@ fn sample_frames_match_opencv() {
     let dir = tempfile::tempdir().unwrap();
     for frame in sample_frames() {
         let out = dir.path().join("ref.f32");
-        run_tool("cv2_preprocess.py", &["--out", out.to_str().unwrap(), frame.to_str().unwrap()]);
+        run_tool(
+            "cv2_preprocess.py",
+            &["--out", out.to_str().unwrap(), frame.to_str().unwrap()],
+        );
         let reference = read_f32(&out);
         let bytes = std::fs::read(&frame).unwrap();
         let is_png = frame.extension().is_some_and(|x| x == "png");
@@ -119,7 +134,12 @@ fn sample_frames_match_opencv() {
             let mut pre = Preprocessor::new(&params).unwrap();
             let ours = pre.process_encoded(&bytes).unwrap().to_vec();
             let (d, i) = max_abs_diff(&ours, &reference);
-            let mean = ours.iter().zip(&reference).map(|(a, b)| (a - b).abs()).sum::<f32>() / ours.len() as f32;
+            let mean = ours
+                .iter()
+                .zip(&reference)
+                .map(|(a, b)| (a - b).abs())
+                .sum::<f32>()
+                / ours.len() as f32;
             let name = if is_png { "png" } else { kind.name() };
             eprintln!(
                 "opencv parity, {} via {name}: max |diff| = {:.6} ({} /255) at {i}, mean {:.6} ({:.3} /255)",
@@ -129,9 +149,17 @@ fn sample_frames_match_opencv() {
                 mean,
                 mean * 255.0
             );
-            let exact_path = is_png || matches!(kind, JpegDecoderKind::Turbojpeg | JpegDecoderKind::TurbojpegCrop);
+            let exact_path = is_png
+                || matches!(
+                    kind,
+                    JpegDecoderKind::Turbojpeg | JpegDecoderKind::TurbojpegCrop
+                );
             if exact_path {
-                assert!(d <= 1.0 / 255.0 + 1e-7, "{}: {name}: max diff {d}", frame.display());
+                assert!(
+                    d <= 1.0 / 255.0 + 1e-7,
+                    "{}: {name}: max diff {d}",
+                    frame.display()
+                );
             }
         }
     }

@@ -15,7 +15,9 @@ pub enum FrameError {
         want_width: usize,
         want_height: usize,
     },
-    #[error("row step {step} bytes is smaller than width {width} x {bytes_per_pixel} bytes per pixel")]
+    #[error(
+        "row step {step} bytes is smaller than width {width} x {bytes_per_pixel} bytes per pixel"
+    )]
     BadStep {
         step: usize,
         width: usize,
@@ -29,7 +31,10 @@ pub enum FrameError {
         height: usize,
     },
     #[error("corrupt {format} payload: {reason}")]
-    Corrupt { format: &'static str, reason: String },
+    Corrupt {
+        format: &'static str,
+        reason: String,
+    },
     #[error("unsupported {format} image: {what}")]
     Unsupported { format: &'static str, what: String },
     #[error("decode buffer of {have} bytes is too small for {need} bytes")]

@@ -112,7 +112,10 @@ mod tests {
         assert_eq!(PixelEncoding::parse("rgb8").unwrap(), PixelEncoding::Rgb8);
         assert_eq!(PixelEncoding::parse("BGR8").unwrap(), PixelEncoding::Bgr8);
         assert_eq!(PixelEncoding::parse("rgba8").unwrap().bytes_per_pixel(), 4);
-        assert_eq!(PixelEncoding::parse("bgra8").unwrap().rgb_offsets(), [2, 1, 0]);
+        assert_eq!(
+            PixelEncoding::parse("bgra8").unwrap().rgb_offsets(),
+            [2, 1, 0]
+        );
         for bad in ["mono8", "16UC1", "yuv422", "", "rgb16"] {
             assert!(matches!(
                 PixelEncoding::parse(bad),
@@ -127,8 +130,14 @@ mod tests {
         assert_eq!(p("jpeg").unwrap(), CompressedFormat::Jpeg);
         assert_eq!(p("JPG").unwrap(), CompressedFormat::Jpeg);
         assert_eq!(p("png").unwrap(), CompressedFormat::Png);
-        assert_eq!(p("rgb8; jpeg compressed bgr8").unwrap(), CompressedFormat::Jpeg);
-        assert_eq!(p("bgr8; png compressed bgr8").unwrap(), CompressedFormat::Png);
+        assert_eq!(
+            p("rgb8; jpeg compressed bgr8").unwrap(),
+            CompressedFormat::Jpeg
+        );
+        assert_eq!(
+            p("bgr8; png compressed bgr8").unwrap(),
+            CompressedFormat::Png
+        );
         assert!(p("16UC1; compressedDepth png").is_err());
         assert!(p("tiff").is_err());
         assert!(p("jpeg png").is_err());

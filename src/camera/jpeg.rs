@@ -229,7 +229,12 @@ impl TurboDecoder {
         let h = self.handle.as_ptr();
         let full = region.x == 0 && region.y == 0 && region.width == sw && region.height == sh;
         let tj_region = if full {
-            raw::tjregion { x: 0, y: 0, w: 0, h: 0 }
+            raw::tjregion {
+                x: 0,
+                y: 0,
+                w: 0,
+                h: 0,
+            }
         } else {
             raw::tjregion {
                 x: region.x as libc::c_int,
@@ -366,7 +371,10 @@ mod tests {
         let jpeg = test_jpeg(w, h);
         let mut a = vec![0u8; w * h * 3];
         let mut b = vec![0u8; w * h * 3];
-        TurboDecoder::new().unwrap().decode_rgb(&jpeg, 1, None, &mut a).unwrap();
+        TurboDecoder::new()
+            .unwrap()
+            .decode_rgb(&jpeg, 1, None, &mut a)
+            .unwrap();
         assert_eq!(zune_decode_rgb(&jpeg, &mut b).unwrap(), (w, h));
         let max = a.iter().zip(&b).map(|(x, y)| x.abs_diff(*y)).max().unwrap();
         assert!(max <= 8, "zune vs turbo max diff {max}");

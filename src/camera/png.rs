@@ -20,10 +20,14 @@ pub fn png_dimensions(data: &[u8]) -> Result<(usize, usize), FrameError> {
     Ok((w as usize, h as usize))
 }
 
-fn decoder(data: &[u8]) -> Result<image::codecs::png::PngDecoder<std::io::Cursor<&[u8]>>, FrameError> {
-    image::codecs::png::PngDecoder::new(std::io::Cursor::new(data)).map_err(|e| FrameError::Corrupt {
-        format: "png",
-        reason: e.to_string(),
+fn decoder(
+    data: &[u8],
+) -> Result<image::codecs::png::PngDecoder<std::io::Cursor<&[u8]>>, FrameError> {
+    image::codecs::png::PngDecoder::new(std::io::Cursor::new(data)).map_err(|e| {
+        FrameError::Corrupt {
+            format: "png",
+            reason: e.to_string(),
+        }
     })
 }
 

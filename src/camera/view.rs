@@ -25,7 +25,14 @@ impl<'a> PixelView<'a> {
         data: &'a [u8],
     ) -> Result<Self, FrameError> {
         let enc = PixelEncoding::parse(encoding)?;
-        Self::new(width, height, step, enc.bytes_per_pixel(), enc.rgb_offsets(), data)
+        Self::new(
+            width,
+            height,
+            step,
+            enc.bytes_per_pixel(),
+            enc.rgb_offsets(),
+            data,
+        )
     }
 
     /// A general view; checks the stride and the data length.
@@ -37,7 +44,7 @@ impl<'a> PixelView<'a> {
         rgb_offsets: [usize; 3],
         data: &'a [u8],
     ) -> Result<Self, FrameError> {
-        let row = width.checked_mul(bytes_per_pixel).unwrap_or(usize::MAX);
+        let row = width.saturating_mul(bytes_per_pixel);
         if stride < row || rgb_offsets.iter().any(|&o| o >= bytes_per_pixel) {
             return Err(FrameError::BadStep {
                 step: stride,
@@ -45,7 +52,7 @@ impl<'a> PixelView<'a> {
                 bytes_per_pixel,
             });
         }
-        let want = stride.checked_mul(height).unwrap_or(usize::MAX);
+        let want = stride.saturating_mul(height);
         if data.len() != want {
             return Err(FrameError::DataLength {
                 got: data.len(),
@@ -155,7 +162,11 @@ mod tests {
         ));
         assert!(matches!(
             PixelView::from_image(2, 2, 6, "rgb8", &data[..11]),
-            Err(FrameError::DataLength { got: 11, want: 12, .. })
+            Err(FrameError::DataLength {
+                got: 11,
+                want: 12,
+                ..
+            })
         ));
         assert!(matches!(
             PixelView::from_image(2, 2, 6, "mono8", &data),

@@ -18,7 +18,12 @@ pub struct CanFrame {
 impl CanFrame {
     /// A standard-id frame with a full 8-byte payload.
     pub const fn new(id: u32, data: [u8; 8]) -> Self {
-        Self { id, extended: false, len: 8, data }
+        Self {
+            id,
+            extended: false,
+            len: 8,
+            data,
+        }
     }
 
     /// A standard-id frame from a payload of at most 8 bytes; `None` if longer.
@@ -28,7 +33,12 @@ impl CanFrame {
         }
         let mut data = [0u8; 8];
         data[..payload.len()].copy_from_slice(payload);
-        Some(Self { id, extended: false, len: payload.len() as u8, data })
+        Some(Self {
+            id,
+            extended: false,
+            len: payload.len() as u8,
+            data,
+        })
     }
 
     /// The valid part of the payload.

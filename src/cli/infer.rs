@@ -27,7 +27,8 @@ pub fn run(args: &InferArgs) -> anyhow::Result<()> {
     let optimized = model.is_optimized();
     let mut failed = 0usize;
     for image in &args.images {
-        let bytes = std::fs::read(image).with_context(|| format!("{}: cannot read", image.display()))?;
+        let bytes =
+            std::fs::read(image).with_context(|| format!("{}: cannot read", image.display()))?;
         let t0 = Instant::now();
         let tensor = match pre.process_encoded(&bytes) {
             Ok(t) => t,
@@ -60,7 +61,10 @@ pub fn run(args: &InferArgs) -> anyhow::Result<()> {
         println!("{line}");
     }
     if failed > 0 {
-        anyhow::bail!("{failed} of {} images could not be decoded", args.images.len());
+        anyhow::bail!(
+            "{failed} of {} images could not be decoded",
+            args.images.len()
+        );
     }
     Ok(())
 }

@@ -73,7 +73,8 @@ impl Params {
 
     /// Parses the YAML text (no validation, no path resolution).
     pub fn from_yaml_str(text: &str) -> Result<Self, String> {
-        let mut nodes: BTreeMap<String, NodeSection> = serde_yaml_ng::from_str(text).map_err(|e| e.to_string())?;
+        let mut nodes: BTreeMap<String, NodeSection> =
+            serde_yaml_ng::from_str(text).map_err(|e| e.to_string())?;
         // ROS 2 also accepts the wildcard `/**` for every node.
         let section = nodes
             .remove(NODE_NAME)
@@ -125,15 +126,31 @@ mod tests {
     fn unknown_keys_and_bad_values_name_file_and_key() {
         let dir = tempfile::tempdir().unwrap();
         let file = dir.path().join("bad.yaml");
-        std::fs::write(&file, "e2e_steer:\n  ros__parameters:\n    model:\n      path: m.onnx\n      gird_n: 3\n").unwrap();
+        std::fs::write(
+            &file,
+            "e2e_steer:\n  ros__parameters:\n    model:\n      path: m.onnx\n      gird_n: 3\n",
+        )
+        .unwrap();
         let err = Params::from_file(&file).unwrap_err().to_string();
         assert!(err.contains("bad.yaml") && err.contains("gird_n"), "{err}");
-        std::fs::write(&file, "e2e_steer:\n  ros__parameters:\n    model:\n      path: m.onnx\n      grid_n: 1\n").unwrap();
+        std::fs::write(
+            &file,
+            "e2e_steer:\n  ros__parameters:\n    model:\n      path: m.onnx\n      grid_n: 1\n",
+        )
+        .unwrap();
         let err = Params::from_file(&file).unwrap_err().to_string();
-        assert!(err.contains("bad.yaml") && err.contains("model.grid_n"), "{err}");
+        assert!(
+            err.contains("bad.yaml") && err.contains("model.grid_n"),
+            "{err}"
+        );
         std::fs::write(&file, "other_node:\n  ros__parameters: {}\n").unwrap();
-        assert!(Params::from_file(&file).unwrap_err().to_string().contains("e2e_steer"));
-        let err = Params::from_file(&dir.path().join("missing.yaml")).unwrap_err().to_string();
+        assert!(Params::from_file(&file)
+            .unwrap_err()
+            .to_string()
+            .contains("e2e_steer"));
+        let err = Params::from_file(&dir.path().join("missing.yaml"))
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("missing.yaml"), "{err}");
     }
 

@@ -98,7 +98,8 @@ impl ModelParams {
 
     /// Checks the values; the error names the offending key.
     pub fn validate(&self) -> Result<(), InvalidParam> {
-        let bad = |key: &str, reason: String| Err(InvalidParam::new(format!("model.{key}"), reason));
+        let bad =
+            |key: &str, reason: String| Err(InvalidParam::new(format!("model.{key}"), reason));
         if self.path.as_os_str().is_empty() {
             return bad("path", "is empty: set the ONNX model file".into());
         }
@@ -106,12 +107,20 @@ impl ModelParams {
             return bad("input_name", "is empty".into());
         }
         if self.input_width == 0 || self.input_height == 0 {
-            return bad("input_width", format!("{}x{} is not a size", self.input_width, self.input_height));
+            return bad(
+                "input_width",
+                format!("{}x{} is not a size", self.input_width, self.input_height),
+            );
         }
-        if !(self.grid_min.is_finite() && self.grid_max.is_finite()) || self.grid_min >= self.grid_max {
+        if !(self.grid_min.is_finite() && self.grid_max.is_finite())
+            || self.grid_min >= self.grid_max
+        {
             return bad(
                 "grid_min",
-                format!("grid {}..{} must be finite and increasing", self.grid_min, self.grid_max),
+                format!(
+                    "grid {}..{} must be finite and increasing",
+                    self.grid_min, self.grid_max
+                ),
             );
         }
         if self.grid_n < 2 || self.grid_n > 100_000 {
@@ -119,7 +128,10 @@ impl ModelParams {
         }
         if self.formulation == Formulation::Mdn {
             if self.mdn_components == 0 || self.mdn_components > 1000 {
-                return bad("mdn_components", format!("{} is not in 1..=1000", self.mdn_components));
+                return bad(
+                    "mdn_components",
+                    format!("{} is not in 1..=1000", self.mdn_components),
+                );
             }
             for (key, v) in [
                 ("mdn_weights_output", &self.mdn_weights_output),
@@ -146,14 +158,20 @@ mod tests {
             ..ModelParams::default()
         };
         ok.validate().unwrap();
-        assert_eq!(ModelParams::default().validate().unwrap_err().key, "model.path");
+        assert_eq!(
+            ModelParams::default().validate().unwrap_err().key,
+            "model.path"
+        );
         let g = ModelParams {
             grid_min: 1.0,
             grid_max: -1.0,
             ..ok.clone()
         };
         assert_eq!(g.validate().unwrap_err().key, "model.grid_min");
-        let n = ModelParams { grid_n: 1, ..ok.clone() };
+        let n = ModelParams {
+            grid_n: 1,
+            ..ok.clone()
+        };
         assert_eq!(n.validate().unwrap_err().key, "model.grid_n");
         let m = ModelParams {
             formulation: Formulation::Mdn,

@@ -108,7 +108,11 @@ mod tests {
 
     #[test]
     fn grid_modes_are_local_extrema_best_first() {
-        let grid = Grid { min: 0.0, max: 4.0, n: 5 };
+        let grid = Grid {
+            min: 0.0,
+            max: 4.0,
+            n: 5,
+        };
         let p = [0.1, 0.3, 0.1, 0.4, 0.1];
         let d = Distribution::Grid {
             grid,
@@ -125,7 +129,10 @@ mod tests {
             values: &e,
         };
         let m = d.top_modes(3);
-        assert_eq!(m.iter().map(|m| m.angle_rad).collect::<Vec<_>>(), [4.0, 1.0]);
+        assert_eq!(
+            m.iter().map(|m| m.angle_rad).collect::<Vec<_>>(),
+            [4.0, 1.0]
+        );
     }
 
     #[test]

@@ -63,7 +63,10 @@ impl SteeringModel {
             .model_for_path(&path)
             .map_err(|e| load_err(format!("{e:#}")))?;
 
-        let inputs = model.input_outlets().map_err(|e| load_err(format!("{e:#}")))?.to_vec();
+        let inputs = model
+            .input_outlets()
+            .map_err(|e| load_err(format!("{e:#}")))?
+            .to_vec();
         let input_name = |m: &InferenceModel, o: OutletId| m.node(o.node).name.clone();
         if inputs.len() != 1 || input_name(&model, inputs[0]) != params.input_name {
             let found: Vec<String> = inputs.iter().map(|&o| input_name(&model, o)).collect();
@@ -91,10 +94,13 @@ impl SteeringModel {
             .into_runnable()
             .map_err(|e| load_err(format!("cannot build a plan: {e:#}")))?;
         let state = TypedSimpleState::new(&plan).map_err(|e| load_err(format!("{e:#}")))?;
-        let input = Arc::new(Tensor::zero::<f32>(&input_shape).map_err(|e| load_err(format!("{e:#}")))?);
+        let input =
+            Arc::new(Tensor::zero::<f32>(&input_shape).map_err(|e| load_err(format!("{e:#}")))?);
         let k = params.mdn_components;
         let (values, means, sigmas) = match params.formulation {
-            Formulation::Classification | Formulation::Ebm => (vec![0.0; grid.n], Vec::new(), Vec::new()),
+            Formulation::Classification | Formulation::Ebm => {
+                (vec![0.0; grid.n], Vec::new(), Vec::new())
+            }
             Formulation::Steering if extra.is_some() => (vec![0.0; grid.n], Vec::new(), Vec::new()),
             Formulation::Mdn => (vec![0.0; k], vec![0.0; k], vec![0.0; k]),
             _ => (Vec::new(), Vec::new(), Vec::new()),
@@ -145,12 +151,20 @@ impl SteeringModel {
         }
         if Arc::get_mut(&mut self.input).is_none() {
             // tract kept a reference to last frame's input: use a fresh one.
-            self.input = Arc::new(Tensor::zero::<f32>(&self.input_shape).map_err(|e| ModelError::Run(format!("{e:#}")))?);
+            self.input = Arc::new(
+                Tensor::zero::<f32>(&self.input_shape)
+                    .map_err(|e| ModelError::Run(format!("{e:#}")))?,
+            );
         }
         {
-            let tensor = Arc::get_mut(&mut self.input).ok_or_else(|| ModelError::Run("input tensor is shared".into()))?;
-            let mut view = tensor.try_as_plain_ram_mut().map_err(|e| ModelError::Run(format!("{e:#}")))?;
-            let dst = view.as_slice_mut::<f32>().map_err(|e| ModelError::Run(format!("{e:#}")))?;
+            let tensor = Arc::get_mut(&mut self.input)
+                .ok_or_else(|| ModelError::Run("input tensor is shared".into()))?;
+            let mut view = tensor
+                .try_as_plain_ram_mut()
+                .map_err(|e| ModelError::Run(format!("{e:#}")))?;
+            let dst = view
+                .as_slice_mut::<f32>()
+                .map_err(|e| ModelError::Run(format!("{e:#}")))?;
             dst.copy_from_slice(input);
         }
         let outputs = self
@@ -158,13 +172,18 @@ impl SteeringModel {
             .run(tvec![TValue::from_const(self.input.clone())])
             .map_err(|e| ModelError::Run(format!("{e:#}")))?;
         let read = |i: usize| -> Result<&[f32], ModelError> {
-            let t: &Tensor = outputs.get(i).ok_or_else(|| ModelError::Run(format!("missing output {i}")))?;
+            let t: &Tensor = outputs
+                .get(i)
+                .ok_or_else(|| ModelError::Run(format!("missing output {i}")))?;
             t.try_as_plain_ram()
                 .and_then(|v| v.as_slice::<f32>())
                 .map_err(|e| ModelError::Run(format!("{e:#}")))
         };
         let finite = |name: &'static str, v: &[f32]| match first_non_finite(v) {
-            Some(index) => Err(ModelError::NonFinite { output: name, index }),
+            Some(index) => Err(ModelError::NonFinite {
+                output: name,
+                index,
+            }),
             None => Ok(()),
         };
         let grid = self.grid;
@@ -172,7 +191,10 @@ impl SteeringModel {
             Formulation::Steering | Formulation::Regression => {
                 let out = read(self.main)?;
                 finite("angle", out)?;
-                let angle = out.first().copied().ok_or_else(|| ModelError::Run("empty output".into()))?;
+                let angle = out
+                    .first()
+                    .copied()
+                    .ok_or_else(|| ModelError::Run("empty output".into()))?;
                 if let Some(e) = self.extra {
                     let energies = read(e)?;
                     finite("energies", energies)?;
@@ -320,7 +342,11 @@ impl Outputs {
     }
 
     /// Picks the output indices for the formulation and checks their shapes.
-    fn select(&self, p: &ModelParams, path: &Path) -> Result<(usize, Option<usize>, [usize; 3]), ModelError> {
+    fn select(
+        &self,
+        p: &ModelParams,
+        path: &Path,
+    ) -> Result<(usize, Option<usize>, [usize; 3]), ModelError> {
         let mismatch = |expected: String| ModelError::Output {
             path: path.to_owned(),
             expected,
@@ -334,7 +360,8 @@ impl Outputs {
                     Ok(0)
                 }
             } else {
-                self.find(name).ok_or_else(|| mismatch(format!("an output named `{name}`")))
+                self.find(name)
+                    .ok_or_else(|| mismatch(format!("an output named `{name}`")))
             }
         };
         let row = |i: usize, n: usize| {
@@ -347,7 +374,10 @@ impl Outputs {
                 let i = pick(&p.output)?;
                 let ok = match p.formulation {
                     Formulation::Regression => self.shapes[i].as_deref() == Some(&[1, 1][..]),
-                    _ => self.numel(i) == Some(1) && self.shapes[i].as_ref().is_some_and(|s| s.len() <= 2),
+                    _ => {
+                        self.numel(i) == Some(1)
+                            && self.shapes[i].as_ref().is_some_and(|s| s.len() <= 2)
+                    }
                 };
                 if !ok {
                     let want = if p.formulation == Formulation::Regression {
@@ -355,22 +385,26 @@ impl Outputs {
                     } else {
                         "[1, 1], [1] or a scalar"
                     };
-                    return Err(mismatch(format!("{f}: output `{}` of shape {want}", self.names[i])));
+                    return Err(mismatch(format!(
+                        "{f}: output `{}` of shape {want}",
+                        self.names[i]
+                    )));
                 }
-                let extra = if p.formulation == Formulation::Steering && !p.energies_output.is_empty() {
-                    match self.find(&p.energies_output) {
-                        Some(e) if row(e, p.grid_n) => Some(e),
-                        Some(_) => {
-                            return Err(mismatch(format!(
-                                "{f}: energies output `{}` of shape [1, {}] (grid_n)",
-                                p.energies_output, p.grid_n
-                            )))
+                let extra =
+                    if p.formulation == Formulation::Steering && !p.energies_output.is_empty() {
+                        match self.find(&p.energies_output) {
+                            Some(e) if row(e, p.grid_n) => Some(e),
+                            Some(_) => {
+                                return Err(mismatch(format!(
+                                    "{f}: energies output `{}` of shape [1, {}] (grid_n)",
+                                    p.energies_output, p.grid_n
+                                )))
+                            }
+                            None => None,
                         }
-                        None => None,
-                    }
-                } else {
-                    None
-                };
+                    } else {
+                        None
+                    };
                 Ok((i, extra, [0; 3]))
             }
             Formulation::Classification | Formulation::Ebm => {
@@ -386,13 +420,16 @@ impl Outputs {
             Formulation::Mdn => {
                 let k = p.mdn_components;
                 let mut idx = [0; 3];
-                for (slot, name) in idx
-                    .iter_mut()
-                    .zip([&p.mdn_weights_output, &p.mdn_means_output, &p.mdn_sigmas_output])
-                {
+                for (slot, name) in idx.iter_mut().zip([
+                    &p.mdn_weights_output,
+                    &p.mdn_means_output,
+                    &p.mdn_sigmas_output,
+                ]) {
                     let i = pick(name)?;
                     if self.shapes[i].as_deref() != Some(&[1, k][..]) {
-                        return Err(mismatch(format!("{f}: output `{name}` of shape [1, {k}] (mdn_components)")));
+                        return Err(mismatch(format!(
+                            "{f}: output `{name}` of shape [1, {k}] (mdn_components)"
+                        )));
                     }
                     *slot = i;
                 }

@@ -12,9 +12,15 @@ pub enum CdrError {
     #[error("unsupported CDR encapsulation {0:02x} {1:02x} (only plain CDR / XCDR1, LE or BE)")]
     UnsupportedEncapsulation(u8, u8),
     #[error("CDR decode of {type_name}: {source}")]
-    Decode { type_name: &'static str, source: cdr_encoding::Error },
+    Decode {
+        type_name: &'static str,
+        source: cdr_encoding::Error,
+    },
     #[error("CDR encode of {type_name}: {source}")]
-    Encode { type_name: &'static str, source: cdr_encoding::Error },
+    Encode {
+        type_name: &'static str,
+        source: cdr_encoding::Error,
+    },
 }
 
 /// Byte order named by the encapsulation header.
@@ -41,14 +47,18 @@ pub fn decode<T: DeserializeOwned>(payload: &[u8]) -> Result<T, CdrError> {
         Endian::Little => cdr_encoding::from_bytes::<T, LittleEndian>(body),
         Endian::Big => cdr_encoding::from_bytes::<T, BigEndian>(body),
     };
-    res.map(|(v, _)| v)
-        .map_err(|source| CdrError::Decode { type_name: std::any::type_name::<T>(), source })
+    res.map(|(v, _)| v).map_err(|source| CdrError::Decode {
+        type_name: std::any::type_name::<T>(),
+        source,
+    })
 }
 
 /// Encodes one message as little-endian plain CDR with encapsulation header.
 pub fn encode<T: Serialize>(msg: &T) -> Result<Vec<u8>, CdrError> {
-    let body = cdr_encoding::to_vec::<T, LittleEndian>(msg)
-        .map_err(|source| CdrError::Encode { type_name: std::any::type_name::<T>(), source })?;
+    let body = cdr_encoding::to_vec::<T, LittleEndian>(msg).map_err(|source| CdrError::Encode {
+        type_name: std::any::type_name::<T>(),
+        source,
+    })?;
     let mut out = Vec::with_capacity(body.len() + 4);
     out.extend_from_slice(&[0x00, 0x01, 0x00, 0x00]);
     out.extend_from_slice(&body);
@@ -63,7 +73,10 @@ mod tests {
     #[test]
     fn round_trip_and_known_layout() {
         let m = CompressedImage {
-            header: Header { stamp: Time { sec: 1, nanosec: 2 }, frame_id: "cam".into() },
+            header: Header {
+                stamp: Time { sec: 1, nanosec: 2 },
+                frame_id: "cam".into(),
+            },
             format: "jpeg".into(),
             data: vec![0xff, 0xd8],
         };
@@ -77,7 +90,10 @@ mod tests {
 
     #[test]
     fn rejects_short_and_unknown_encapsulation() {
-        assert!(matches!(decode::<Time>(&[0, 1]), Err(CdrError::TooShort { .. })));
+        assert!(matches!(
+            decode::<Time>(&[0, 1]),
+            Err(CdrError::TooShort { .. })
+        ));
         assert!(matches!(
             decode::<Time>(&[0, 7, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]),
             Err(CdrError::UnsupportedEncapsulation(0, 7))

@@ -33,7 +33,10 @@ impl Time {
     /// The stamp for `ns` nanoseconds (saturating at `i32::MAX` seconds).
     pub fn from_ns(ns: u64) -> Self {
         let sec = (ns / 1_000_000_000).min(i32::MAX as u64) as i32;
-        Self { sec, nanosec: (ns % 1_000_000_000) as u32 }
+        Self {
+            sec,
+            nanosec: (ns % 1_000_000_000) as u32,
+        }
     }
 }
 
@@ -87,7 +90,12 @@ pub struct Quaternion {
 
 impl Default for Quaternion {
     fn default() -> Self {
-        Self { x: 0.0, y: 0.0, z: 0.0, w: 1.0 }
+        Self {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+            w: 1.0,
+        }
     }
 }
 
@@ -103,7 +111,12 @@ impl Quaternion {
     /// A pure yaw rotation.
     pub fn from_yaw_rad(yaw_rad: f64) -> Self {
         let (s, c) = (yaw_rad * 0.5).sin_cos();
-        Self { x: 0.0, y: 0.0, z: s, w: c }
+        Self {
+            x: 0.0,
+            y: 0.0,
+            z: s,
+            w: c,
+        }
     }
 }
 
@@ -180,8 +193,14 @@ mod tests {
 
     #[test]
     fn type_names_follow_ros2_conventions() {
-        assert_eq!(CompressedImage::ros_type_name(), "sensor_msgs/msg/CompressedImage");
-        assert_eq!(CompressedImage::dds_type_name(), "sensor_msgs::msg::dds_::CompressedImage_");
+        assert_eq!(
+            CompressedImage::ros_type_name(),
+            "sensor_msgs/msg/CompressedImage"
+        );
+        assert_eq!(
+            CompressedImage::dds_type_name(),
+            "sensor_msgs::msg::dds_::CompressedImage_"
+        );
         assert_eq!(CanFrameMsg::ros_type_name(), "can_msgs/msg/Frame");
     }
 
@@ -195,8 +214,18 @@ mod tests {
 
     #[test]
     fn time_ns_round_trip() {
-        let t = Time { sec: 1_700_000_000, nanosec: 123_456_789 };
+        let t = Time {
+            sec: 1_700_000_000,
+            nanosec: 123_456_789,
+        };
         assert_eq!(Time::from_ns(t.to_ns()), t);
-        assert_eq!(Time { sec: -1, nanosec: 5 }.to_ns(), 0);
+        assert_eq!(
+            Time {
+                sec: -1,
+                nanosec: 5
+            }
+            .to_ns(),
+            0
+        );
     }
 }

@@ -44,48 +44,78 @@ impl Default for PreprocessParams {
 impl PreprocessParams {
     /// Checks the values; the error names the offending key.
     pub fn validate(&self) -> Result<(), InvalidParam> {
-        let bad = |key: &str, reason: String| Err(InvalidParam::new(format!("preprocess.{key}"), reason));
+        let bad =
+            |key: &str, reason: String| Err(InvalidParam::new(format!("preprocess.{key}"), reason));
         if self.frame_width == 0 || self.frame_width > 16384 {
-            return bad("frame_width", format!("{} is not in 1..=16384", self.frame_width));
+            return bad(
+                "frame_width",
+                format!("{} is not in 1..=16384", self.frame_width),
+            );
         }
         if self.frame_height == 0 || self.frame_height > 16384 {
-            return bad("frame_height", format!("{} is not in 1..=16384", self.frame_height));
+            return bad(
+                "frame_height",
+                format!("{} is not in 1..=16384", self.frame_height),
+            );
         }
         if self.crop_top >= self.crop_bottom {
             return bad(
                 "crop_top",
-                format!("{} must be below crop_bottom {}", self.crop_top, self.crop_bottom),
+                format!(
+                    "{} must be below crop_bottom {}",
+                    self.crop_top, self.crop_bottom
+                ),
             );
         }
         if self.crop_bottom > self.frame_height {
             return bad(
                 "crop_bottom",
-                format!("{} is beyond frame_height {}", self.crop_bottom, self.frame_height),
+                format!(
+                    "{} is beyond frame_height {}",
+                    self.crop_bottom, self.frame_height
+                ),
             );
         }
         if self.crop_left >= self.crop_right {
             return bad(
                 "crop_left",
-                format!("{} must be left of crop_right {}", self.crop_left, self.crop_right),
+                format!(
+                    "{} must be left of crop_right {}",
+                    self.crop_left, self.crop_right
+                ),
             );
         }
         if self.crop_right > self.frame_width {
             return bad(
                 "crop_right",
-                format!("{} is beyond frame_width {}", self.crop_right, self.frame_width),
+                format!(
+                    "{} is beyond frame_width {}",
+                    self.crop_right, self.frame_width
+                ),
             );
         }
         if self.output_width == 0 || self.output_width > 4096 {
-            return bad("output_width", format!("{} is not in 1..=4096", self.output_width));
+            return bad(
+                "output_width",
+                format!("{} is not in 1..=4096", self.output_width),
+            );
         }
         if self.output_height == 0 || self.output_height > 4096 {
-            return bad("output_height", format!("{} is not in 1..=4096", self.output_height));
+            return bad(
+                "output_height",
+                format!("{} is not in 1..=4096", self.output_height),
+            );
         }
         let d = self.jpeg_decoder.scale_denom();
         if d > 1
-            && [self.crop_top, self.crop_bottom, self.crop_left, self.crop_right]
-                .iter()
-                .any(|v| v % d != 0)
+            && [
+                self.crop_top,
+                self.crop_bottom,
+                self.crop_left,
+                self.crop_right,
+            ]
+            .iter()
+            .any(|v| v % d != 0)
         {
             return bad(
                 "jpeg_decoder",
@@ -124,7 +154,8 @@ mod tests {
 
     #[test]
     fn bad_values_name_their_key() {
-        let cases: Vec<(&str, Box<dyn Fn(&mut PreprocessParams)>)> = vec![
+        type Edit = Box<dyn Fn(&mut PreprocessParams)>;
+        let cases: Vec<(&str, Edit)> = vec![
             ("preprocess.crop_top", Box::new(|p| p.crop_top = 900)),
             ("preprocess.crop_bottom", Box::new(|p| p.crop_bottom = 1300)),
             ("preprocess.crop_left", Box::new(|p| p.crop_left = 1620)),

@@ -27,10 +27,20 @@ impl Preprocessor {
     pub fn new(params: &PreprocessParams) -> Result<Self, PreprocessInitError> {
         params.validate().map_err(PreprocessInitError::Param)?;
         let p = params;
-        let exact = LinearResize::new(p.crop_width(), p.crop_height(), p.output_width, p.output_height);
+        let exact = LinearResize::new(
+            p.crop_width(),
+            p.crop_height(),
+            p.output_width,
+            p.output_height,
+        );
         let d = p.jpeg_decoder.scale_denom();
         let reduced = (d > 1).then(|| {
-            LinearResize::new(p.crop_width() / d, p.crop_height() / d, p.output_width, p.output_height)
+            LinearResize::new(
+                p.crop_width() / d,
+                p.crop_height() / d,
+                p.output_width,
+                p.output_height,
+            )
         });
         Ok(Self {
             params: p.clone(),
@@ -109,11 +119,20 @@ impl Preprocessor {
 
     /// A ROS `sensor_msgs/Image`.
     pub fn process_image(&mut self, msg: &crate::msgs::Image) -> Result<&[f32], FrameError> {
-        self.process_raw(msg.width as usize, msg.height as usize, msg.step as usize, &msg.encoding, &msg.data)
+        self.process_raw(
+            msg.width as usize,
+            msg.height as usize,
+            msg.step as usize,
+            &msg.encoding,
+            &msg.data,
+        )
     }
 
     /// A ROS `sensor_msgs/CompressedImage`.
-    pub fn process_compressed_image(&mut self, msg: &crate::msgs::CompressedImage) -> Result<&[f32], FrameError> {
+    pub fn process_compressed_image(
+        &mut self,
+        msg: &crate::msgs::CompressedImage,
+    ) -> Result<&[f32], FrameError> {
         self.process_compressed(&msg.format, &msg.data)
     }
 
@@ -174,7 +193,14 @@ impl Preprocessor {
                 let hdr = tryb!(self.turbo.header(data));
                 tryb!(self.check_size(hdr.width, hdr.height));
                 let r = tryb!(self.turbo.decode_rgb(data, 1, None, &mut buf));
-                let view = tryb!(PixelView::in_buffer(r.width, r.height, r.width * 3, 3, [0, 1, 2], &buf));
+                let view = tryb!(PixelView::in_buffer(
+                    r.width,
+                    r.height,
+                    r.width * 3,
+                    3,
+                    [0, 1, 2],
+                    &buf
+                ));
                 tryb!(self.resize_full(view));
             }
             JpegDecoderKind::TurbojpegCrop
@@ -186,16 +212,27 @@ impl Preprocessor {
                 let (x0, x1, y0, y1) = (p.left / d, p.right / d, p.top / d, p.bottom / d);
                 let region = TurboDecoder::region_covering(&hdr, d, x0, x1, y0, y1);
                 let r = tryb!(self.turbo.decode_rgb(data, d, Some(region), &mut buf));
-                let view = tryb!(PixelView::in_buffer(r.width, r.height, r.width * 3, 3, [0, 1, 2], &buf));
-                let crop = tryb!(view
-                    .sub_view(x0 - r.x, y0 - r.y, x1 - x0, y1 - y0)
-                    .ok_or(FrameError::WrongSize {
+                let view = tryb!(PixelView::in_buffer(
+                    r.width,
+                    r.height,
+                    r.width * 3,
+                    3,
+                    [0, 1, 2],
+                    &buf
+                ));
+                let crop = tryb!(view.sub_view(x0 - r.x, y0 - r.y, x1 - x0, y1 - y0).ok_or(
+                    FrameError::WrongSize {
                         got_width: hdr.width,
                         got_height: hdr.height,
                         want_width: scaled(self.params.frame_width, d),
                         want_height: scaled(self.params.frame_height, d),
-                    }));
-                let resize = if d == 1 { &mut self.exact } else { self.reduced.as_mut().unwrap_or(&mut self.exact) };
+                    }
+                ));
+                let resize = if d == 1 {
+                    &mut self.exact
+                } else {
+                    self.reduced.as_mut().unwrap_or(&mut self.exact)
+                };
                 resize.run(&crop, &mut self.tensor);
             }
         }
@@ -256,7 +293,10 @@ mod tests {
                 bgra[d..d + 4].copy_from_slice(&[rgb[s + 2], rgb[s + 1], rgb[s], 255]);
             }
         }
-        let b = pre.process_raw(w, h, step, "bgra8", &bgra).unwrap().to_vec();
+        let b = pre
+            .process_raw(w, h, step, "bgra8", &bgra)
+            .unwrap()
+            .to_vec();
         assert_eq!(a, b);
         assert_eq!(a.len(), 3 * 68 * 264);
     }

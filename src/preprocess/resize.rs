@@ -103,7 +103,13 @@ impl LinearResize {
         (self.out_w, self.out_h)
     }
 
-    fn hresize(xofs: &[[usize; 2]], alpha: &[[i32; 2]], src: &PixelView<'_>, y: usize, out: &mut [i32]) {
+    fn hresize(
+        xofs: &[[usize; 2]],
+        alpha: &[[i32; 2]],
+        src: &PixelView<'_>,
+        y: usize,
+        out: &mut [i32],
+    ) {
         let row = src.row(y);
         let bpp = src.bytes_per_pixel();
         let offs = src.rgb_offsets();
@@ -120,7 +126,10 @@ impl LinearResize {
     /// `[3][out_h][out_w]` in RGB order, values `u8 / 255`. Returns `false`
     /// (and writes nothing) on a size mismatch.
     pub fn run(&mut self, src: &PixelView<'_>, out: &mut [f32]) -> bool {
-        if src.width() != self.in_w || src.height() != self.in_h || out.len() != 3 * self.out_w * self.out_h {
+        if src.width() != self.in_w
+            || src.height() != self.in_h
+            || out.len() != 3 * self.out_w * self.out_h
+        {
             return false;
         }
         let plane = self.out_w * self.out_h;
