@@ -1,6 +1,8 @@
 //! Command-line interface: one file per subcommand.
 
 use clap::{Parser, Subcommand};
+
+mod infer;
 use std::process::ExitCode;
 
 mod can;
@@ -28,6 +30,8 @@ enum Command {
     /// Expert trajectories: extract one from a rosbag2 recording, check a file.
     #[command(subcommand)]
     Trajectory(trajectory::TrajectoryCommand),
+    /// Run a model on JPEG/PNG frames; one JSON line per image.
+    Infer(infer::InferArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -38,6 +42,7 @@ pub fn main() -> ExitCode {
         Command::Can(args) => can::run(args),
         Command::PacmodSim(args) => pacmod_sim::run(args),
         Command::Trajectory(cmd) => trajectory::run(cmd),
+        Command::Infer(args) => infer::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

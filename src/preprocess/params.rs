@@ -154,7 +154,8 @@ mod tests {
 
     #[test]
     fn bad_values_name_their_key() {
-        let cases: Vec<(&str, Box<dyn Fn(&mut PreprocessParams)>)> = vec![
+        type Edit = Box<dyn Fn(&mut PreprocessParams)>;
+        let cases: Vec<(&str, Edit)> = vec![
             ("preprocess.crop_top", Box::new(|p| p.crop_top = 900)),
             ("preprocess.crop_bottom", Box::new(|p| p.crop_bottom = 1300)),
             ("preprocess.crop_left", Box::new(|p| p.crop_left = 1620)),
