@@ -671,3 +671,91 @@ impl PacmodController {
         });
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MS: u64 = 1_000_000;
+
+    fn report(c: &Codec, m: Message) -> CanFrame {
+        c.encode(&m, &mut EncodeStats::default())
+    }
+
+    #[test]
+    fn engage_is_rejected_with_a_cause_and_frames_stay_disabled() {
+        let mut ctl = PacmodController::new(PacmodParams::default(), 0);
+        ctl.request_engage(0);
+        assert_eq!(
+            ctl.poll_event(),
+            Some(PacmodEvent::EngageRejected {
+                t_ns: 0,
+                cause: EngageRejected::ReportsMissing(ReportSource::Global)
+            })
+        );
+        let c = ctl.codec();
+        ctl.handle_frame(&report(&c, Message::GlobalRpt(GlobalRpt::default())), MS);
+        ctl.handle_frame(
+            &report(
+                &c,
+                Message::SteeringRpt(SteeringRpt {
+                    output_value_rad: -0.7,
+                    ..Default::default()
+                }),
+            ),
+            MS,
+        );
+        ctl.request_engage(2 * MS);
+        assert!(matches!(
+            ctl.poll_event(),
+            Some(PacmodEvent::EngageRejected {
+                cause: EngageRejected::NoFreshSetpoint,
+                ..
+            })
+        ));
+        let f = ctl.poll_transmit(3 * MS).unwrap();
+        let Ok(Message::SteeringCmd(cmd)) = c.decode(&f) else {
+            panic!("steering")
+        };
+        assert!(!cmd.flags.enable);
+        assert!(
+            (cmd.position_rad + 0.7).abs() < 1e-9,
+            "disengaged: command = measured"
+        );
+        ctl.set_steering_setpoint(f64::NAN, 4 * MS);
+        assert_eq!(ctl.counters().setpoints_rejected, 1);
+        ctl.set_steering_setpoint(0.1, 4 * MS);
+        ctl.request_engage(5 * MS);
+        assert_eq!(ctl.state(), EngagementState::Engaging);
+        // Next frame (spacing allows it at 5 ms; urgent): CLEAR_OVERRIDE=1, ENABLE=0.
+        let f = ctl.poll_transmit(5 * MS).unwrap();
+        let Ok(Message::SteeringCmd(cmd)) = c.decode(&f) else {
+            panic!("steering")
+        };
+        assert!(cmd.flags.clear_override && !cmd.flags.enable);
+        // No enabled report within the engage timeout -> disengaged, with cause.
+        let mut t = 5 * MS;
+        while t < 1200 * MS {
+            t += MS;
+            let _ = ctl.poll_transmit(t);
+            if t % (30 * MS) == 0 {
+                ctl.handle_frame(&report(&c, Message::GlobalRpt(GlobalRpt::default())), t);
+                ctl.handle_frame(&report(&c, Message::SteeringRpt(SteeringRpt::default())), t);
+                ctl.set_steering_setpoint(0.1, t);
+            }
+        }
+        let mut causes = Vec::new();
+        while let Some(e) = ctl.poll_event() {
+            if let PacmodEvent::Transition { cause, .. } = e {
+                causes.push(cause);
+            }
+        }
+        assert_eq!(
+            causes,
+            vec![
+                TransitionCause::EngageRequested,
+                TransitionCause::EngageTimeout
+            ]
+        );
+    }
+}
