@@ -103,6 +103,12 @@ fn ten_seconds_engage_hold_intervene_reengage() {
         first_after.t_ns - rec.t_ns <= PERIOD,
         "ENABLE=0 within one command cycle"
     );
+    eprintln!(
+        "torque -> intervention ({:?}) {:.2} ms, intervention -> ENABLE=0 frame {:.2} ms",
+        rec.cause,
+        (rec.t_ns - t_torque) as f64 / 1e6,
+        (first_after.t_ns - rec.t_ns) as f64 / 1e6
+    );
     for s in l.sent[n1..].iter().filter(|s| s.t_ns >= rec.t_ns) {
         assert!(
             !s.flags().enable,
