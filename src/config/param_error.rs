@@ -28,3 +28,14 @@ impl From<crate::pacmod::params::InvalidParam> for ParamError {
         )
     }
 }
+
+impl From<crate::speed::params::ParamError> for ParamError {
+    fn from(e: crate::speed::params::ParamError) -> Self {
+        let key = if e.key.starts_with("speed.") {
+            e.key.to_string()
+        } else {
+            format!("speed.{}", e.key)
+        };
+        Self::new(key, format!("must be {}, got {}", e.expected, e.value))
+    }
+}

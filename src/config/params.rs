@@ -12,6 +12,7 @@ use crate::model::ModelParams;
 use crate::node::{ControlCoreParams, NodeParams};
 use crate::pacmod::PacmodParams;
 use crate::preprocess::PreprocessParams;
+use crate::speed::SpeedParams;
 
 /// Node name under which the parameters live in the file.
 pub const NODE_NAME: &str = "e2e_steer";
@@ -29,6 +30,8 @@ pub struct Params {
     pub control: ControlParams,
     /// PACMod 3: DBC version, limits, timeouts, intervention detection.
     pub pacmod: PacmodParams,
+    /// 80 % of the expert's speed: trajectory, lookup, target, controller.
+    pub speed: SpeedParams,
 }
 
 /// Why a parameters file could not be used.
@@ -73,6 +76,12 @@ impl Params {
             let base = path.parent().unwrap_or(Path::new("."));
             params.model.path = base.join(&params.model.path);
         }
+        if let Some(t) = params.speed.trajectory_file.as_mut() {
+            if Path::new(t.as_str()).is_relative() && !t.is_empty() {
+                let base = path.parent().unwrap_or(Path::new("."));
+                *t = base.join(t.as_str()).to_string_lossy().into_owned();
+            }
+        }
         params.validate().map_err(|source| ConfigError::Invalid {
             path: path.to_owned(),
             source,
@@ -99,6 +108,19 @@ impl Params {
         self.node.validate()?;
         self.control.validate()?;
         self.pacmod.validate()?;
+        self.speed.validate()?;
+        if self.speed.enabled
+            && self
+                .speed
+                .trajectory_file
+                .as_deref()
+                .is_none_or(str::is_empty)
+        {
+            return Err(InvalidParam::new(
+                "speed.trajectory_file",
+                "speed control is enabled but no expert trajectory file is given",
+            ));
+        }
         let (p, m) = (&self.preprocess, &self.model);
         if (p.output_width, p.output_height) != (m.input_width, m.input_height) {
             return Err(InvalidParam::new(

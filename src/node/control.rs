@@ -16,13 +16,15 @@ use crate::can::{BusEvent, CanFrame, TimedFrame};
 use crate::control::{ControlParams, GateOutcome, LateralControl};
 use crate::metrics::{LatencyHistogram, WindowedWhiteness};
 use crate::pacmod::{
-    DisengageRequest, EngagementState, PacmodController, PacmodEvent, PacmodParams,
+    DisengageRequest, EngagementState, Message, PacmodController, PacmodEvent, PacmodParams,
 };
+use crate::speed::{SpeedCore, SpeedDisengageCause};
 use std::collections::VecDeque;
 
 const STEERING_CMD_ID: u32 = 0x12C;
 const DIAG_PERIOD_NS: u64 = 1_000_000_000;
 const OUTPUT_CAPACITY: usize = 256;
+const VEHICLE_SPEED_RPT_ID: u32 = 0x400;
 
 /// One steering estimate from the perception half, with its time points
 /// (all on the node's clock).
@@ -82,13 +84,14 @@ pub enum ControlInput {
 }
 
 /// Why the node core itself disengaged.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub enum NodeDisengageCause {
     CameraTimeout,
     InferenceStall,
     PerceptionFailure(PerceptionFailure),
     NonFiniteAngle,
+    /// The speed core lost the route or the speed report.
+    Speed(SpeedDisengageCause),
 }
 
 /// What one accepted estimate became.
@@ -170,6 +173,10 @@ pub struct LatencyStages {
 /// The control half of the node core.
 pub struct ControlCore {
     pacmod: PacmodController,
+    /// Longitudinal control at 80 % of the expert, when enabled.
+    speed: Option<SpeedCore>,
+    speed_period_ns: u64,
+    next_speed_tick_ns: u64,
     lateral: LateralControl,
     watchdog: Watchdog,
     outputs: VecDeque<NodeOutput>,
@@ -193,10 +200,16 @@ pub struct ControlCore {
 }
 
 impl ControlCore {
-    pub fn new(params: &ControlCoreParams, now_ns: u64) -> Self {
+    /// `speed`: the speed core (built from the `speed:` section and the
+    /// expert trajectory), or `None` when the driver keeps the pedals.
+    pub fn new(params: &ControlCoreParams, speed: Option<SpeedCore>, now_ns: u64) -> Self {
         let n = &params.node;
+        let speed_period_ns = params.pacmod.command_period_ms.max(1) * 1_000_000;
         Self {
             pacmod: PacmodController::new(params.pacmod.clone(), now_ns),
+            speed,
+            speed_period_ns,
+            next_speed_tick_ns: now_ns,
             lateral: LateralControl::new(&params.control),
             watchdog: Watchdog::new(n.camera_timeout_ns(), n.stall_timeout_ns()),
             outputs: VecDeque::with_capacity(OUTPUT_CAPACITY),
@@ -249,6 +262,7 @@ impl ControlCore {
             NodeDisengageCause::PerceptionFailure(_) | NodeDisengageCause::NonFiniteAngle => {
                 DisengageRequest::InferenceError
             }
+            NodeDisengageCause::Speed(_) => DisengageRequest::SpeedControl,
         };
         tracing::warn!(?cause, "node core disengages");
         self.pacmod.request_disengage(req, now_ns);
@@ -330,6 +344,25 @@ impl ControlCore {
         }
     }
 
+    /// One longitudinal step per command period: pedals into ACCEL/BRAKE_CMD,
+    /// a disengage cause into the engagement state machine.
+    fn maybe_speed_tick(&mut self, now_ns: u64) {
+        let Some(speed) = self.speed.as_mut() else {
+            return;
+        };
+        if now_ns < self.next_speed_tick_ns {
+            return;
+        }
+        self.next_speed_tick_ns = now_ns + self.speed_period_ns;
+        let engaged = self.pacmod.state() == EngagementState::Engaged;
+        let out = speed.tick(now_ns, engaged);
+        self.pacmod
+            .set_longitudinal(out.pedals.accel_ratio, out.pedals.brake_ratio, now_ns);
+        if let Some(cause) = out.disengage {
+            self.disengage(NodeDisengageCause::Speed(cause), now_ns);
+        }
+    }
+
     fn maybe_diagnostics(&mut self, now_ns: u64) {
         if now_ns < self.next_diag_ns {
             return;
@@ -388,6 +421,14 @@ impl Endpoint for ControlCore {
     fn handle_frame(&mut self, frame: &TimedFrame, now_ns: u64) {
         self.rx_frames += 1;
         self.pacmod.handle_frame(&frame.frame, now_ns);
+        if frame.frame.id == VEHICLE_SPEED_RPT_ID {
+            if let (Some(speed), Ok(Message::VehicleSpeedRpt(r))) = (
+                self.speed.as_mut(),
+                self.pacmod.codec().decode(&frame.frame),
+            ) {
+                speed.on_speed_report(r.speed_m_s, r.valid, now_ns);
+            }
+        }
         self.sync_state(now_ns);
     }
 
@@ -410,7 +451,12 @@ impl Endpoint for ControlCore {
                 self.frames_seen += 1;
                 self.watchdog.frame_seen(recv_ns);
             }
-            ControlInput::Pose { x_m, y_m, .. } => self.pacmod.set_position_m(x_m, y_m),
+            ControlInput::Pose { x_m, y_m, yaw_rad } => {
+                self.pacmod.set_position_m(x_m, y_m);
+                if let Some(speed) = self.speed.as_mut() {
+                    speed.on_pose(x_m, y_m, yaw_rad, now_ns);
+                }
+            }
             ControlInput::Engage(true) => self.pacmod.request_engage(now_ns),
             ControlInput::Engage(false) => self
                 .pacmod
@@ -425,6 +471,7 @@ impl Endpoint for ControlCore {
     }
 
     fn handle_timeout(&mut self, now_ns: u64) {
+        self.maybe_speed_tick(now_ns);
         self.check_watchdog(now_ns);
         self.sync_state(now_ns);
         self.maybe_diagnostics(now_ns);
@@ -456,6 +503,9 @@ impl Endpoint for ControlCore {
         let mut t = self.pacmod.next_deadline_ns().min(self.next_diag_ns);
         if let Some(w) = self.watchdog.next_deadline_ns() {
             t = t.min(w);
+        }
+        if self.speed.is_some() {
+            t = t.min(self.next_speed_tick_ns);
         }
         Some(t)
     }
