@@ -1,0 +1,86 @@
+//! Camera, pose and engage callbacks: they run on the subscription threads,
+//! only copy into the single slot or forward a small input, and never block.
+
+use crate::can::clock::monotonic_ns;
+use crate::msgs::{CompressedImage, Image};
+use crate::node::{CompressedCodec, ControlInput, FrameSlot, PayloadKind, RawEncoding};
+use crate::ros::RxInfo;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Condvar, Mutex};
+use tokio::sync::mpsc;
+
+/// The slot shared by the camera callback and the inference thread, with a
+/// condition variable to wake the inference thread on a new frame.
+#[derive(Default)]
+pub struct SharedSlot {
+    pub slot: Mutex<FrameSlot>,
+    pub fresh: Condvar,
+}
+
+/// Counted rejections of camera messages the slot never saw.
+#[derive(Debug, Default)]
+pub struct CameraRejects {
+    pub bad_format: AtomicU64,
+    pub inputs_dropped: AtomicU64,
+}
+
+fn stamp_age_ns(stamp_ns: u64, info: &RxInfo) -> u64 {
+    info.recv_unix_ns.saturating_sub(stamp_ns)
+}
+
+fn store(shared: &SharedSlot, stamp_ns: u64, info: &RxInfo, kind: PayloadKind, data: &[u8]) -> u64 {
+    let recv_ns = monotonic_ns();
+    if let Ok(mut slot) = shared.slot.lock() {
+        slot.put(stamp_ns, recv_ns, stamp_age_ns(stamp_ns, info), kind, data);
+    }
+    shared.fresh.notify_one();
+    recv_ns
+}
+
+fn forward(tx: &mpsc::Sender<ControlInput>, input: ControlInput, rejects: &CameraRejects) {
+    if tx.try_send(input).is_err() {
+        rejects.inputs_dropped.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+fn reject(rejects: &CameraRejects, what: &str) {
+    let n = rejects.bad_format.fetch_add(1, Ordering::Relaxed);
+    if n % 100 == 0 {
+        tracing::warn!(rejected = n + 1, "camera message rejected: {what}");
+    }
+}
+
+/// The `sensor_msgs/CompressedImage` callback.
+pub fn on_compressed(
+    shared: Arc<SharedSlot>,
+    tx: mpsc::Sender<ControlInput>,
+    rejects: Arc<CameraRejects>,
+) -> impl FnMut(CompressedImage, RxInfo) + Send + 'static {
+    move |msg, info| {
+        let Some(codec) = CompressedCodec::parse(&msg.format) else {
+            reject(&rejects, &format!("unsupported CompressedImage format {:?}", msg.format));
+            return;
+        };
+        let stamp = msg.header.stamp.to_ns();
+        let recv_ns = store(&shared, stamp, &info, PayloadKind::Compressed { codec }, &msg.data);
+        forward(&tx, ControlInput::FrameSeen { recv_ns }, &rejects);
+    }
+}
+
+/// The `sensor_msgs/Image` callback.
+pub fn on_raw(
+    shared: Arc<SharedSlot>,
+    tx: mpsc::Sender<ControlInput>,
+    rejects: Arc<CameraRejects>,
+) -> impl FnMut(Image, RxInfo) + Send + 'static {
+    move |msg, info| {
+        let Some(encoding) = RawEncoding::parse(&msg.encoding) else {
+            reject(&rejects, &format!("unsupported Image encoding {:?}", msg.encoding));
+            return;
+        };
+        let kind = PayloadKind::Raw { width: msg.width, height: msg.height, step: msg.step, encoding };
+        let stamp = msg.header.stamp.to_ns();
+        let recv_ns = store(&shared, stamp, &info, kind, &msg.data);
+        forward(&tx, ControlInput::FrameSeen { recv_ns }, &rejects);
+    }
+}

@@ -1,0 +1,65 @@
+//! The inference thread: at the configured rate it takes the newest frame
+//! from the slot (waiting for one if none is there), runs the perception
+//! half and hands the result to the control loop. It never queues frames.
+
+use super::camera::SharedSlot;
+use crate::can::clock::monotonic_ns;
+use crate::node::{ControlInput, Frame, Perception, PerceptionStep};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+use tokio::sync::mpsc;
+
+/// Runs until `stop` is set.
+pub fn run(
+    mut perception: Perception,
+    shared: Arc<SharedSlot>,
+    tx: mpsc::Sender<ControlInput>,
+    period_ns: u64,
+    stop: Arc<AtomicBool>,
+) {
+    let mut frame = Frame::default();
+    let mut next_tick = monotonic_ns();
+    while !stop.load(Ordering::Relaxed) {
+        let now = monotonic_ns();
+        if now < next_tick {
+            std::thread::sleep(Duration::from_nanos(next_tick - now));
+        }
+        // Take the newest frame; if none has arrived since the last take,
+        // wait for one (at most a period, to keep checking `stop`).
+        let (taken, stats) = {
+            let Ok(mut slot) = shared.slot.lock() else {
+                return;
+            };
+            let mut taken = slot.take_into(&mut frame);
+            if !taken {
+                let timeout = Duration::from_nanos(period_ns);
+                if let Ok((mut s, _)) = shared.fresh.wait_timeout(slot, timeout) {
+                    taken = s.take_into(&mut frame);
+                    slot = s;
+                } else {
+                    return;
+                }
+            }
+            (taken, slot.stats())
+        };
+        let tick = monotonic_ns();
+        next_tick = next_tick.saturating_add(period_ns).max(tick);
+        if !taken {
+            continue;
+        }
+        let step = perception.step(&frame, tick, monotonic_ns, |_| {});
+        let input = match step {
+            Some(PerceptionStep::Estimate(e)) => Some(ControlInput::Estimate(e)),
+            Some(PerceptionStep::Failed { stamp_ns, failure }) => {
+                Some(ControlInput::PerceptionFailed { frame_stamp_ns: stamp_ns, failure })
+            }
+            Some(PerceptionStep::Stale { .. }) | None => None,
+        };
+        if let Some(i) = input {
+            let _ = tx.try_send(i);
+        }
+        let counters = perception.counters(stats.received, stats.not_newest);
+        let _ = tx.try_send(ControlInput::PerceptionCounters(counters));
+    }
+}

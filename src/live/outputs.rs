@@ -1,0 +1,172 @@
+//! The output thread: turns the control core's outputs into ROS 2 messages,
+//! appends interventions durably (fsync) to the intervention log, logs
+//! engagement transitions, and pings the systemd watchdog whenever the
+//! control loop delivers its 1 Hz diagnostics (so a stalled control loop
+//! stops the pings and systemd restarts the node). Disk and DDS waits happen
+//! here, never on the control loop.
+
+use crate::can::clock::monotonic_ns;
+use crate::msgs::{
+    DiagnosticArray, DiagnosticStatus, Header, Intervention, KeyValue, SteeringCommand, Time,
+};
+use crate::node::{Diagnostics, NodeOutput};
+use crate::pacmod::{InterventionCause, InterventionLog, InterventionRecord, PacmodEvent};
+use crate::ros::{wall_clock_ns, RosPublisher, SdNotifier};
+use tokio::sync::mpsc;
+
+/// Publishers and sinks of the output thread.
+pub struct OutputSinks {
+    pub steering: RosPublisher<SteeringCommand>,
+    pub interventions: RosPublisher<Intervention>,
+    pub diagnostics: RosPublisher<DiagnosticArray>,
+    pub log: InterventionLog,
+    pub notifier: SdNotifier,
+}
+
+/// Counters returned when the output thread ends.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct OutputReport {
+    pub commands: u64,
+    pub interventions: u64,
+    pub diagnostics: u64,
+    pub log_errors: u64,
+}
+
+/// Node clock (monotonic) -> ROS time (wall clock).
+fn to_wall_ns(mono_ns: u64) -> u64 {
+    let (wall, mono) = (wall_clock_ns(), monotonic_ns());
+    wall.saturating_sub(mono.saturating_sub(mono_ns))
+}
+
+fn header(stamp_ns: u64, frame_id: &str) -> Header {
+    Header { stamp: Time::from_ns(stamp_ns), frame_id: frame_id.to_string() }
+}
+
+fn cause_code(c: InterventionCause) -> u8 {
+    match c {
+        InterventionCause::SteeringOverride
+        | InterventionCause::UserInteraction
+        | InterventionCause::Torque => Intervention::CAUSE_STEERING,
+        InterventionCause::BrakeOverride => Intervention::CAUSE_BRAKE,
+        InterventionCause::AccelOverride => Intervention::CAUSE_ACCEL,
+        InterventionCause::SystemOverride => Intervention::CAUSE_SYSTEM,
+    }
+}
+
+fn intervention_msg(r: &InterventionRecord) -> Intervention {
+    Intervention {
+        header: header(to_wall_ns(r.t_ns), "map"),
+        cause: cause_code(r.cause),
+        raw_torque: r.raw_torque,
+        commanded_angle_rad: r.commanded_angle_rad,
+        measured_angle_rad: r.measured_angle_rad,
+        speed_m_s: r.speed_m_s.unwrap_or(f64::NAN),
+        x_m: r.position_x_m.unwrap_or(f64::NAN),
+        y_m: r.position_y_m.unwrap_or(f64::NAN),
+    }
+}
+
+fn kv(key: &str, value: impl ToString) -> KeyValue {
+    KeyValue { key: key.to_string(), value: value.to_string() }
+}
+
+/// `/diagnostics` from one snapshot (level WARN while not engaged and
+/// ERROR after watchdog trips or CAN errors in the snapshot).
+pub fn diagnostics_msg(d: &Diagnostics) -> DiagnosticArray {
+    let level = if d.can_send_errors > 0 || d.can_bus_errors > 0 || d.watchdog_trips > 0 {
+        2
+    } else if d.state != crate::pacmod::EngagementState::Engaged {
+        1
+    } else {
+        0
+    };
+    let p = &d.perception;
+    let f = |v: f64| format!("{v:.3}");
+    let values = vec![
+        kv("engagement_state", format!("{:?}", d.state).to_lowercase()),
+        kv("camera_rate_hz", f(d.camera_rate_hz)),
+        kv("frames_received", p.frames_received),
+        kv("dropped_not_newest", p.dropped_not_newest),
+        kv("dropped_stale", p.dropped_stale),
+        kv("decode_errors", p.decode_errors),
+        kv("inference_errors", p.inference_errors),
+        kv("estimates", p.estimates),
+        kv("inference_latency_p50_ms", f(d.inference.p50_us / 1e3)),
+        kv("inference_latency_p99_ms", f(d.inference.p99_us / 1e3)),
+        kv("preprocess_latency_p50_ms", f(d.preprocess.p50_us / 1e3)),
+        kv("end_to_end_latency_p50_ms", f(d.end_to_end.p50_us / 1e3)),
+        kv("end_to_end_latency_p99_ms", f(d.end_to_end.p99_us / 1e3)),
+        kv("end_to_end_latency_max_ms", f(d.end_to_end.max_us / 1e3)),
+        kv("interventions", d.interventions),
+        kv("watchdog_trips", d.watchdog_trips),
+        kv("can_send_errors", d.can_send_errors),
+        kv("can_bus_errors", d.can_bus_errors),
+        kv("can_rx_frames", d.can_rx_frames),
+        kv("can_tx_frames", d.can_tx_frames),
+        kv("setpoints_limited", d.setpoints_limited),
+        kv(
+            "command_whiteness_deg_s",
+            d.command_whiteness_deg_s.map_or("nan".to_string(), f),
+        ),
+    ];
+    DiagnosticArray {
+        header: header(to_wall_ns(d.t_ns), ""),
+        status: vec![DiagnosticStatus {
+            level,
+            name: "e2e_steer: node".to_string(),
+            message: format!("{:?}", d.state).to_lowercase(),
+            hardware_id: "pacmod3".to_string(),
+            values,
+        }],
+    }
+}
+
+/// Runs until the channel closes.
+pub fn run(mut rx: mpsc::Receiver<NodeOutput>, mut sinks: OutputSinks) -> OutputReport {
+    let mut r = OutputReport::default();
+    let mut seq = 0u64;
+    while let Some(out) = rx.blocking_recv() {
+        match out {
+            NodeOutput::SteeringCommand(c) => {
+                seq += 1;
+                let age_s = wall_clock_ns().saturating_sub(c.stamp_ns) as f64 * 1e-9;
+                let msg = SteeringCommand {
+                    header: header(c.stamp_ns, ""),
+                    commanded_angle_rad: c.setpoint_rad,
+                    model_angle_rad: c.model_angle_rad,
+                    engaged: c.engaged,
+                    limited: c.limited,
+                    frame_age_s: age_s,
+                    sequence: seq,
+                };
+                if sinks.steering.publish(msg).is_ok() {
+                    r.commands += 1;
+                }
+            }
+            NodeOutput::Pacmod(PacmodEvent::Intervention(rec)) => {
+                r.interventions += 1;
+                if let Err(e) = sinks.log.append(&rec) {
+                    r.log_errors += 1;
+                    tracing::error!(error = %e, "cannot append to the intervention log");
+                }
+                let _ = sinks.interventions.publish(intervention_msg(&rec));
+            }
+            NodeOutput::Pacmod(PacmodEvent::Transition { from, to, cause, .. }) => {
+                tracing::info!(?from, ?to, ?cause, "engagement transition");
+                let _ = sinks.notifier.status(&format!("{to:?}"));
+            }
+            NodeOutput::Pacmod(PacmodEvent::EngageRejected { cause, .. }) => {
+                tracing::warn!(?cause, "engage request rejected");
+            }
+            NodeOutput::Disengaged { cause, .. } => {
+                tracing::warn!(?cause, "node disengaged");
+            }
+            NodeOutput::Diagnostics(d) => {
+                r.diagnostics += 1;
+                let _ = sinks.diagnostics.publish(diagnostics_msg(&d));
+                let _ = sinks.notifier.watchdog();
+            }
+        }
+    }
+    r
+}

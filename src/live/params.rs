@@ -1,0 +1,79 @@
+//! `io:` parameters of the live node: topics, CAN interface, optional outputs.
+
+use crate::config::ParamError;
+use serde::{Deserialize, Serialize};
+
+/// Which camera message type the camera topic carries.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CameraType {
+    /// `sensor_msgs/CompressedImage` (JPEG or PNG), as the reference car.
+    #[default]
+    Compressed,
+    /// `sensor_msgs/Image` (rgb8, bgr8, rgba8, bgra8).
+    Raw,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct IoParams {
+    pub camera_topic: String,
+    pub camera_type: CameraType,
+    /// `geometry_msgs/PoseStamped` in the map frame (speed lookup, records).
+    pub pose_topic: String,
+    /// `std_msgs/Bool`: true = engage request, false = disengage.
+    pub engage_topic: String,
+    /// SocketCAN interface of the PACMod bus.
+    pub can_interface: String,
+    /// JSON-lines file every intervention is appended to (fsync'd).
+    pub intervention_log: String,
+    /// Publish received / sent CAN frames as `can_msgs/Frame` (for recordings).
+    pub publish_can_frames: bool,
+    pub can_rx_topic: String,
+    pub can_tx_topic: String,
+}
+
+impl Default for IoParams {
+    fn default() -> Self {
+        Self {
+            camera_topic: "/interfacea/link2/image/compressed".into(),
+            camera_type: CameraType::Compressed,
+            pose_topic: "/current_pose".into(),
+            engage_topic: "/e2e_steer/engage".into(),
+            can_interface: "can0".into(),
+            intervention_log: "interventions.jsonl".into(),
+            publish_can_frames: false,
+            can_rx_topic: "/pacmod/can_rx".into(),
+            can_tx_topic: "/pacmod/can_tx".into(),
+        }
+    }
+}
+
+impl IoParams {
+    pub fn validate(&self) -> Result<(), ParamError> {
+        for (key, topic) in [
+            ("io.camera_topic", &self.camera_topic),
+            ("io.pose_topic", &self.pose_topic),
+            ("io.engage_topic", &self.engage_topic),
+            ("io.can_rx_topic", &self.can_rx_topic),
+            ("io.can_tx_topic", &self.can_tx_topic),
+        ] {
+            if !topic.starts_with('/') || topic.contains(char::is_whitespace) {
+                return Err(ParamError::new(
+                    key,
+                    format!("must be an absolute ROS 2 topic name like /a/b, got {topic:?}"),
+                ));
+            }
+        }
+        if self.can_interface.is_empty() || self.can_interface.len() > 15 {
+            return Err(ParamError::new(
+                "io.can_interface",
+                format!("must be a network interface name (1..15 chars), got {:?}", self.can_interface),
+            ));
+        }
+        if self.intervention_log.is_empty() {
+            return Err(ParamError::new("io.intervention_log", "must be a file path"));
+        }
+        Ok(())
+    }
+}
