@@ -574,3 +574,81 @@ fn interop_tests_refuse_to_run_on_a_host_network() {
         require_loopback_only_netns();
     }
 }
+
+/// Captures everything tracing (and `log`, through tracing-log) writes.
+#[derive(Clone, Default)]
+struct LogBuf(Arc<Mutex<Vec<u8>>>);
+
+impl std::io::Write for LogBuf {
+    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+        self.0.lock().unwrap().extend_from_slice(b);
+        Ok(b.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+#[test]
+#[ignore = "starts DDS: run in a loopback-only netns via scripts/ros-interop.sh"]
+fn loopback_round_trip_and_orderly_shutdown_log_no_errors() {
+    require_loopback_only_netns();
+    let logs = LogBuf::default();
+    let w = logs.clone();
+    tracing_subscriber::fmt()
+        .with_env_filter("warn,e2e_steer=info")
+        .with_ansi(false)
+        .with_writer(move || w.clone())
+        .try_init()
+        .expect("tracing subscriber (this test must run in its own process or first)");
+
+    let mut node = RosNode::new(&RosEnv::localhost(0), "/").expect("ROS node");
+    assert_eq!(node.fully_qualified_name(), "/e2e_steer");
+    let got: Arc<Mutex<Vec<SteeringCommand>>> = Arc::default();
+    let g = got.clone();
+    node.subscribe::<SteeringCommand, _>("/e2e_steer/steering_cmd", qos::command(), move |m, _| {
+        g.lock().unwrap().push(m)
+    })
+    .unwrap();
+    let p = node
+        .publisher::<SteeringCommand>("/e2e_steer/steering_cmd", qos::command())
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let mut i = 0;
+    while got.lock().unwrap().len() < 5 {
+        assert!(
+            Instant::now() < deadline,
+            "no loopback delivery within 10 s"
+        );
+        p.publish(steering_command(i)).unwrap();
+        i += 1;
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert_eq!(p.failed(), 0);
+    for m in got.lock().unwrap().iter() {
+        assert_eq!(
+            m,
+            &SteeringCommand {
+                header: m.header.clone(),
+                ..steering_command(m.sequence - 1000)
+            }
+        );
+    }
+    drop(p);
+    let t = Instant::now();
+    node.shutdown();
+    let shutdown = t.elapsed();
+    let text = String::from_utf8(logs.0.lock().unwrap().clone()).unwrap();
+    let bad: Vec<&str> = text.lines().filter(|l| l.contains("ERROR")).collect();
+    assert!(
+        bad.is_empty(),
+        "error logs around shutdown:\n{}",
+        bad.join("\n")
+    );
+    assert!(text.contains("ROS 2 node stopped"), "logs:\n{text}");
+    println!(
+        "loopback: {} of {i} delivered; orderly shutdown took {shutdown:?}, no ERROR logs",
+        got.lock().unwrap().len()
+    );
+}

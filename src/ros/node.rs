@@ -12,7 +12,8 @@
 //! Shutdown is orderly (it avoids RustDDS's "Cannot remove Reader GUID" log
 //! burst): drop every [`RosPublisher`] first, then [`RosNode::shutdown`] (or
 //! drop) stops the subscription threads (which drop their subscriptions),
-//! stops the spinner, waits briefly, drops the node, then the context.
+//! drops the node (which stops the spinner), joins the spinner thread, waits
+//! briefly, then drops the context. A test checks that no ERROR is logged.
 
 use super::env::RosEnv;
 use crate::msgs::RosType;
@@ -28,7 +29,7 @@ pub const NODE_NAME: &str = "e2e_steer";
 
 /// How long shutdown waits for each thread to stop before leaving it behind.
 const THREAD_STOP_TIMEOUT: Duration = Duration::from_secs(2);
-/// The pause between stopping the spinner and dropping the node.
+/// The pause between the spinner's end and dropping the context.
 const SPINNER_SETTLE: Duration = Duration::from_millis(100);
 
 /// Why a ROS 2 entity could not be created or used.
@@ -402,14 +403,14 @@ impl RosNode {
         for w in self.workers.drain(..) {
             join_with_timeout(&w.name, w.handle);
         }
-        if let Some(node) = self.node.as_ref() {
-            node.stop_spinner();
-        }
+        // Dropping the node signals the spinner to stop. (Calling
+        // `stop_spinner()` first makes the node's Drop log "Cannot notify
+        // spin task to stop: Closed" once the spinner has exited.)
+        drop(self.node.take());
         if let Some(h) = self.spinner.take() {
             join_with_timeout("ros2-spinner", h);
         }
         std::thread::sleep(SPINNER_SETTLE);
-        drop(self.node.take());
         drop(self.context.take());
         tracing::info!(node = %self.fqn, "ROS 2 node stopped");
     }
