@@ -82,8 +82,10 @@ def f64_bits(v: float) -> int:
 
 
 # ---------------------------------------------------------------- frames -----
-def synthetic_frames(width: int, height: int, count: int, quality: int):
-    """`count` distinct JPEG frames (BGR gradient, moving bar, frame number)."""
+def synthetic_frames(width: int, height: int, count: int, quality: int, noise: int = 0):
+    """`count` distinct JPEG frames (BGR gradient, moving bar, frame number,
+    plus uniform noise of +-`noise` levels: 8 gives a real scene's JPEG size,
+    about 400 kB at 1920x1208, quality 90)."""
     import cv2
     import numpy as np
 
@@ -98,6 +100,9 @@ def synthetic_frames(width: int, height: int, count: int, quality: int):
         img[:, x0:x0 + max(width // 40, 1)] = (255, 255, 255)
         cv2.putText(img, f"{i}", (width // 20, height // 2), cv2.FONT_HERSHEY_SIMPLEX,
                     max(height / 200, 0.5), (0, 0, 0), max(height // 120, 1))
+        if noise > 0:
+            rng = np.random.default_rng(i)
+            img = np.clip(img.astype(np.int16) + rng.integers(-noise, noise + 1, img.shape), 0, 255).astype(np.uint8)
         ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, quality])
         if not ok:
             raise RuntimeError("cv2.imencode failed")
@@ -169,7 +174,7 @@ def cmd_publish(a):
         frames = load_frames(a.images)
     else:
         w, _, h = a.synthetic.partition("x")
-        frames = synthetic_frames(int(w), int(h), a.distinct_frames, a.jpeg_quality)
+        frames = synthetic_frames(int(w), int(h), a.distinct_frames, a.jpeg_quality, a.noise)
     files = [None] * len(frames)
     if a.save_frames:
         os.makedirs(a.save_frames, exist_ok=True)
@@ -316,7 +321,8 @@ def main(argv=None):
     src.add_argument("--images", nargs="+", help="JPEG files or directories (cycled)")
     src.add_argument("--synthetic", default="1920x1208", help="WxH synthetic JPEG frames (default)")
     pub.add_argument("--distinct-frames", type=int, default=10)
-    pub.add_argument("--jpeg-quality", type=int, default=85)
+    pub.add_argument("--jpeg-quality", type=int, default=90)
+    pub.add_argument("--noise", type=int, default=8, help="synthetic noise amplitude (0: smooth, small JPEGs)")
     pub.add_argument("--save-frames", help="write the distinct frames to this directory (named in the manifest)")
     pub.add_argument("--rate", type=float, default=30.0, help="camera / pose rate, Hz")
     pub.add_argument("--duration", type=float, default=10.0, help="seconds")
