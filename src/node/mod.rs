@@ -1,1 +1,22 @@
-//! (module `node`: see the issue that builds it; filled in by its own change)
+//! The node core: what the live node, replay and the HIL harness all run.
+//!
+//! - [`slot`]: the single newest-frame camera slot;
+//! - [`watchdog`]: camera silence and inference stall;
+//! - [`control`]: the control half (estimates -> PACMod commands), a sans-IO CAN endpoint;
+//! - [`perception`]: the perception half (newest frame -> staleness -> model -> estimate);
+//! - [`params`]: the `node:` parameters.
+
+pub mod control;
+pub mod params;
+pub mod perception;
+pub mod slot;
+pub mod watchdog;
+
+pub use control::{
+    ControlCore, ControlCoreParams, ControlInput, Diagnostics, Estimate, NodeDisengageCause,
+    NodeOutput, PerceptionCounters, PerceptionFailure, SteeringCommandOut,
+};
+pub use params::NodeParams;
+pub use perception::{Perception, PerceptionStep};
+pub use slot::{CompressedCodec, Frame, FrameMeta, FrameSlot, PayloadKind, RawEncoding, SlotStats};
+pub use watchdog::{Watchdog, WatchdogTrip};
