@@ -3,6 +3,8 @@
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+mod synth;
+
 #[derive(Parser, Debug)]
 #[command(name = "e2e-steer", version, about = "End-to-end neural steering over PACMod 3", long_about = None)]
 struct Cli {
@@ -17,6 +19,9 @@ struct Cli {
 enum Command {
     /// Print what this build supports (ROS 2 distribution, DBC versions, formulations).
     Info,
+    /// Synthetic camera frames from the procedural road renderer.
+    #[command(subcommand)]
+    Synth(synth::SynthCommand),
 }
 
 pub fn main() -> ExitCode {
@@ -24,6 +29,7 @@ pub fn main() -> ExitCode {
     init_tracing(&cli.log);
     let result: anyhow::Result<()> = match cli.command {
         Command::Info => info(),
+        Command::Synth(cmd) => synth::run(cmd),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
