@@ -343,4 +343,4 @@ pub fn write_reports(
 }
 
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;
