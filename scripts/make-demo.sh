@@ -16,9 +16,9 @@ work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 cargo run --quiet --bin e2e-steer -- synth demo --out "$work/render" --seconds 4 --quality 78
 "$py" tools/make_demo_bag.py "$work/render/drive.json" "$work/demo"
-rm -rf tests/data/demo
-mkdir -p tests/data
-cp -r "$work/demo" tests/data/demo
+mkdir -p tests/data/demo
+rm -f tests/data/demo/demo.mcap tests/data/demo/metadata.yaml   # README.md stays
+cp "$work/demo/demo.mcap" "$work/demo/metadata.yaml" tests/data/demo/
 size=$(du -b tests/data/demo/demo.mcap | cut -f1)
 if [ "$size" -gt 10000000 ]; then
   echo "tests/data/demo/demo.mcap is $size bytes, over the 10 MB budget" >&2
