@@ -8,6 +8,7 @@ use std::process::ExitCode;
 mod can;
 mod pacmod_sim;
 mod trajectory;
+mod synth;
 
 #[derive(Parser, Debug)]
 #[command(name = "e2e-steer", version, about = "End-to-end neural steering over PACMod 3", long_about = None)]
@@ -32,6 +33,9 @@ enum Command {
     Trajectory(trajectory::TrajectoryCommand),
     /// Run a model on JPEG/PNG frames; one JSON line per image.
     Infer(infer::InferArgs),
+    /// Synthetic camera frames from the procedural road renderer.
+    #[command(subcommand)]
+    Synth(synth::SynthCommand),
 }
 
 pub fn main() -> ExitCode {
@@ -43,6 +47,7 @@ pub fn main() -> ExitCode {
         Command::PacmodSim(args) => pacmod_sim::run(args),
         Command::Trajectory(cmd) => trajectory::run(cmd),
         Command::Infer(args) => infer::run(&args),
+        Command::Synth(cmd) => synth::run(cmd),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
