@@ -3,7 +3,7 @@
 # throw-away qemu VM with vcan0 and vcan1 (scripts/run-in-vcan-vm.sh), in one
 # boot. Exits non-zero if any test fails or the VM does not report.
 #
-#   scripts/vm-tests.sh [--test NAME]...   (default: --test socketcan_vm --test pacmod_vcan_vm)
+#   scripts/vm-tests.sh [--test NAME]...   (default: socketcan_vm, pacmod_vcan_vm, cli_vcan_vm)
 #
 # Outside the VM these tests are #[ignore]d; here they run with
 # --include-ignored and E2E_STEER_IN_VCAN_VM=1, and fail if vcan0 is missing.
@@ -49,23 +49,34 @@ while [ $# -gt 0 ]; do
     *) echo "usage: $0 [--test NAME]..." >&2; exit 2 ;;
   esac
 done
-[ ${#tests[@]} -gt 0 ] || tests=(--test socketcan_vm --test pacmod_vcan_vm)
+[ ${#tests[@]} -gt 0 ] || tests=(--test socketcan_vm --test pacmod_vcan_vm --test cli_vcan_vm)
 
 t0=$(date +%s.%N)
-# Build; collect the test executables from cargo's JSON messages.
-mapfile -t bins < <(cargo test --no-run "${tests[@]}" --message-format=json 2>/dev/null |
-  grep '"reason":"compiler-artifact"' | grep -E '"profile":\{[^}]*"test":true\}' |
-  sed -n 's/.*"executable":"\([^"]*\)".*/\1/p')
-if [ ${#bins[@]} -eq 0 ]; then
+# Build; collect the test executables and the e2e-steer binary (the CLI
+# tests run it) from cargo's JSON messages.
+json=$(cargo test --no-run "${tests[@]}" --message-format=json 2>/dev/null || true)
+mapfile -t bins < <(printf '%s\n' "$json" | grep '"reason":"compiler-artifact"' |
+  grep -E '"profile":\{[^}]*"test":true\}' | sed -n 's/.*"executable":"\([^"]*\)".*/\1/p')
+cli=$(printf '%s\n' "$json" | grep '"reason":"compiler-artifact"' | grep '"kind":\["bin"\]' |
+  grep -E '"profile":\{[^}]*"test":false\}' | sed -n 's/.*"executable":"\([^"]*\/e2e-steer\)".*/\1/p' | tail -1)
+if [ ${#bins[@]} -eq 0 ] || [ -z "$cli" ]; then
   echo "[vm-tests] build failed or no test binaries; cargo says:" >&2
   cargo test --no-run "${tests[@]}" >&2 || true
   exit 1
 fi
+# Run private copies: a target dir shared with other checkouts may get its
+# binaries replaced while the VM runs.
+stage=$(mktemp -d "${TMPDIR:-/tmp}/vm-tests.XXXXXX")
+trap 'rm -rf "$stage"' EXIT
+staged=()
+for b in "${bins[@]}"; do cp "$b" "$stage/"; staged+=("$stage/${b##*/}"); done
+cp "$cli" "$stage/e2e-steer"
+export E2E_STEER_BIN=$stage/e2e-steer
 t1=$(date +%s.%N)
 echo "[vm-tests] built ${#bins[@]} test binary(ies) in $(awk -v a="$t0" -v b="$t1" 'BEGIN{printf "%.1f", b-a}') s"
 
 set +e
-"$root/scripts/run-in-vcan-vm.sh" "$root/scripts/vm-tests.sh" --guest "${bins[@]}"
+"$root/scripts/run-in-vcan-vm.sh" "$root/scripts/vm-tests.sh" --guest "${staged[@]}"
 rc=$?
 set -e
 t2=$(date +%s.%N)

@@ -8,7 +8,9 @@ use std::io::Write;
 use std::process::Command;
 
 fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_e2e-steer"))
+    Command::new(
+        std::env::var_os("E2E_STEER_BIN").unwrap_or_else(|| env!("CARGO_BIN_EXE_e2e-steer").into()),
+    )
 }
 
 /// 2 s of node + simulator traffic (virtual time), as candump lines.
