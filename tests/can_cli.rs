@@ -48,22 +48,48 @@ fn check_reports_rates_and_a_matching_dbc() {
     let mut log = session_log();
     log.push_str("this line is garbage\n");
     let f = write_tmp(&log);
-    let out = bin().args(["can", "check", "--file"]).arg(f.path()).output().unwrap();
+    let out = bin()
+        .args(["can", "check", "--file"])
+        .arg(f.path())
+        .output()
+        .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "stdout:\n{stdout}\nstderr:\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "stdout:\n{stdout}\nstderr:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(stdout.contains("DBC 3.4: matches"), "{stdout}");
-    assert!(stdout.contains("note: 1 unparsable lines in the log"), "{stdout}");
-    let global = stdout.lines().find(|l| l.starts_with("GLOBAL_RPT")).unwrap();
+    assert!(
+        stdout.contains("note: 1 unparsable lines in the log"),
+        "{stdout}"
+    );
+    let global = stdout
+        .lines()
+        .find(|l| l.starts_with("GLOBAL_RPT"))
+        .unwrap();
     let rate: f64 = global.split_whitespace().nth(3).unwrap().parse().unwrap();
     assert!((29.0..31.5).contains(&rate), "{global}");
-    let steer = stdout.lines().find(|l| l.starts_with("STEERING_CMD")).unwrap();
+    let steer = stdout
+        .lines()
+        .find(|l| l.starts_with("STEERING_CMD"))
+        .unwrap();
     assert!(steer.ends_with("(command)"), "{steer}");
 
-    let out = bin().args(["can", "check", "--json", "--file"]).arg(f.path()).output().unwrap();
+    let out = bin()
+        .args(["can", "check", "--json", "--file"])
+        .arg(f.path())
+        .output()
+        .unwrap();
     assert!(out.status.success());
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["dbc"]["verdict"], "matches");
-    let comp = v["messages"].as_array().unwrap().iter().find(|m| m["name"] == "COMPONENT_RPT").unwrap();
+    let comp = v["messages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|m| m["name"] == "COMPONENT_RPT")
+        .unwrap();
     let hz = comp["rate_hz"].as_f64().unwrap();
     assert!((9.5..10.5).contains(&hz), "{hz}");
 }
@@ -71,7 +97,11 @@ fn check_reports_rates_and_a_matching_dbc() {
 #[test]
 fn check_fails_without_pacmod_traffic_or_with_a_wrong_dlc() {
     let f = write_tmp("(1.000000) can0 7E8#0102\n(1.100000) can0 7E8#0102\n");
-    let out = bin().args(["can", "check", "--file"]).arg(f.path()).output().unwrap();
+    let out = bin()
+        .args(["can", "check", "--file"])
+        .arg(f.path())
+        .output()
+        .unwrap();
     assert!(!out.status.success());
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("no PACMod traffic seen"), "{stderr}");
@@ -79,13 +109,26 @@ fn check_fails_without_pacmod_traffic_or_with_a_wrong_dlc() {
     // GLOBAL_RPT (0x10) with 7 data bytes everywhere
     let log: String = session_log()
         .lines()
-        .map(|l| if l.contains(" 010#") { format!("{}\n", &l[..l.len() - 2]) } else { format!("{l}\n") })
+        .map(|l| {
+            if l.contains(" 010#") {
+                format!("{}\n", &l[..l.len() - 2])
+            } else {
+                format!("{l}\n")
+            }
+        })
         .collect();
     let f = write_tmp(&log);
-    let out = bin().args(["can", "check", "--file"]).arg(f.path()).output().unwrap();
+    let out = bin()
+        .args(["can", "check", "--file"])
+        .arg(f.path())
+        .output()
+        .unwrap();
     assert!(!out.status.success());
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(stderr.contains("does not fit DBC 3.4") && stderr.contains("GLOBAL_RPT (0x10)"), "{stderr}");
+    assert!(
+        stderr.contains("does not fit DBC 3.4") && stderr.contains("GLOBAL_RPT (0x10)"),
+        "{stderr}"
+    );
 }
 
 #[test]
@@ -96,37 +139,67 @@ fn decode_prints_the_golden_vector_and_counts_bad_lines() {
          (1436509052.249800) vcan0 7E8#01\n\
          (1436509052.249900) vcan0 22C#01\n",
     );
-    let out = bin().args(["can", "decode", "--file"]).arg(f.path()).output().unwrap();
+    let out = bin()
+        .args(["can", "decode", "--file"])
+        .arg(f.path())
+        .output()
+        .unwrap();
     assert!(out.status.success());
     let stdout = String::from_utf8_lossy(&out.stdout);
     let lines: Vec<&str> = stdout.lines().collect();
     assert_eq!(lines.len(), 2, "{stdout}");
-    assert!(lines[0].starts_with("(1436509052.249713) vcan0 12C#01FC180BB8000000  STEERING_CMD {"), "{}", lines[0]);
-    let json: serde_json::Value = serde_json::from_str(lines[0].split_once(" STEERING_CMD ").unwrap().1).unwrap();
+    assert!(
+        lines[0].starts_with("(1436509052.249713) vcan0 12C#01FC180BB8000000  STEERING_CMD {"),
+        "{}",
+        lines[0]
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(lines[0].split_once(" STEERING_CMD ").unwrap().1).unwrap();
     let cmd = &json["SteeringCmd"];
     assert_eq!(cmd["flags"]["enable"], true);
     assert!((cmd["position_rad"].as_f64().unwrap() + 1.0).abs() < 1e-9);
     assert!((cmd["rotation_rate_rad_s"].as_f64().unwrap() - 3.0).abs() < 1e-9);
     assert!(lines[1].contains("22C#01  MALFORMED"), "{}", lines[1]);
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(stderr.contains("3 frames: 1 PACMod decoded, 1 malformed PACMod, 1 other, 1 bad lines"), "{stderr}");
+    assert!(
+        stderr.contains("3 frames: 1 PACMod decoded, 1 malformed PACMod, 1 other, 1 bad lines"),
+        "{stderr}"
+    );
     assert!(stderr.contains(":2: expected 3 fields"), "{stderr}");
 
-    let out = bin().args(["can", "decode", "--all", "--file"]).arg(f.path()).output().unwrap();
+    let out = bin()
+        .args(["can", "decode", "--all", "--file"])
+        .arg(f.path())
+        .output()
+        .unwrap();
     assert!(String::from_utf8_lossy(&out.stdout).contains("7E8#01  (not PACMod)"));
 }
 
 #[test]
 fn missing_log_and_bad_arguments_are_clear_errors() {
-    let out = bin().args(["can", "decode", "--file", "/nonexistent/x.log"]).output().unwrap();
+    let out = bin()
+        .args(["can", "decode", "--file", "/nonexistent/x.log"])
+        .output()
+        .unwrap();
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot open candump log /nonexistent/x.log"));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("cannot open candump log /nonexistent/x.log")
+    );
     let out = bin().args(["can", "decode"]).output().unwrap();
     assert!(!out.status.success(), "a source is required");
-    let out = bin().args(["can", "check", "--file", "x", "--can", "can0"]).output().unwrap();
+    let out = bin()
+        .args(["can", "check", "--file", "x", "--can", "can0"])
+        .output()
+        .unwrap();
     assert!(!out.status.success(), "--file and --can are exclusive");
-    let out = bin().args(["can", "check", "--dbc", "11", "--file", "x"]).output().unwrap();
+    let out = bin()
+        .args(["can", "check", "--dbc", "11", "--file", "x"])
+        .output()
+        .unwrap();
     assert!(String::from_utf8_lossy(&out.stderr).contains("unsupported PACMod DBC version"));
-    let out = bin().args(["pacmod-sim", "--can", "vcan0", "--fault", "1:bogus"]).output().unwrap();
+    let out = bin()
+        .args(["pacmod-sim", "--can", "vcan0", "--fault", "1:bogus"])
+        .output()
+        .unwrap();
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown fault \"bogus\""));
 }

@@ -12,8 +12,8 @@ use e2e_steer::can::endpoints::{ControllerInput, SimInput};
 use e2e_steer::can::socketcan::iface_is_up;
 use e2e_steer::can::{BusEvent, CanBus, SocketCanBus, SocketCanConfig, TimedFrame};
 use e2e_steer::pacmod::{
-    Codec, DbcVersion, EngagementState, InterventionLog, InterventionRecord, Message, PacmodController, PacmodEvent,
-    PacmodParams, PacmodSim, SimParams, TransitionCause,
+    Codec, DbcVersion, EngagementState, InterventionLog, InterventionRecord, Message,
+    PacmodController, PacmodEvent, PacmodParams, PacmodSim, SimParams, TransitionCause,
 };
 use std::time::Duration;
 use tokio::sync::{mpsc, oneshot};
@@ -65,14 +65,27 @@ async fn node_and_simulated_pacmod_over_vcan0() {
     });
 
     // simulated PACMod; overrides latch as soon as the driver pushes hard
-    let sim_params = SimParams { override_delay_ms: 0, ..SimParams::default() };
+    let sim_params = SimParams {
+        override_delay_ms: 0,
+        ..SimParams::default()
+    };
     let mut sim = PacmodSim::new(sim_params, clock.now_ns());
     let mut sim_bus = open();
     let (sim_in, sim_in_rx) = mpsc::channel(16);
     let (sim_stop, sim_stop_rx) = oneshot::channel::<()>();
     let sim_task = tokio::spawn(async move {
-        let io = DriveIo { inputs: Some(sim_in_rx), outputs: None };
-        let r = drive(&mut sim_bus, &mut sim, &MonotonicClock, io, stop_on(sim_stop_rx)).await;
+        let io = DriveIo {
+            inputs: Some(sim_in_rx),
+            outputs: None,
+        };
+        let r = drive(
+            &mut sim_bus,
+            &mut sim,
+            &MonotonicClock,
+            io,
+            stop_on(sim_stop_rx),
+        )
+        .await;
         (r, sim)
     });
 
@@ -100,8 +113,18 @@ async fn node_and_simulated_pacmod_over_vcan0() {
     });
     let (node_stop, node_stop_rx) = oneshot::channel::<()>();
     let node_task = tokio::spawn(async move {
-        let io = DriveIo { inputs: Some(node_in_rx), outputs: Some(ev_tx) };
-        let r = drive(&mut node_bus, &mut ctl, &MonotonicClock, io, stop_on(node_stop_rx)).await;
+        let io = DriveIo {
+            inputs: Some(node_in_rx),
+            outputs: Some(ev_tx),
+        };
+        let r = drive(
+            &mut node_bus,
+            &mut ctl,
+            &MonotonicClock,
+            io,
+            stop_on(node_stop_rx),
+        )
+        .await;
         (r, ctl)
     });
 
@@ -112,7 +135,11 @@ async fn node_and_simulated_pacmod_over_vcan0() {
         for i in 0..120u32 {
             tick.tick().await;
             let angle_rad = 0.3 * (f64::from(i) * 0.1).sin();
-            if sp_in.send(ControllerInput::Steering { angle_rad }).await.is_err() {
+            if sp_in
+                .send(ControllerInput::Steering { angle_rad })
+                .await
+                .is_err()
+            {
                 break;
             }
         }
@@ -123,7 +150,13 @@ async fn node_and_simulated_pacmod_over_vcan0() {
     node_in.send(ControllerInput::Engage).await.unwrap();
     sleep_until(at(2000)).await;
     let torque_at = clock.now_ns();
-    sim_in.send(SimInput::DriverTorque { raw: 5.0, duration_ns: 400_000_000 }).await.unwrap();
+    sim_in
+        .send(SimInput::DriverTorque {
+            raw: 5.0,
+            duration_ns: 400_000_000,
+        })
+        .await
+        .unwrap();
     sleep_until(at(3600)).await;
     let reengage_at = clock.now_ns();
     node_in.send(ControllerInput::Engage).await.unwrap();
@@ -165,14 +198,27 @@ async fn node_and_simulated_pacmod_over_vcan0() {
         }
     }
     let span_ns = wire.last().unwrap().t_ns - wire.first().unwrap().t_ns;
-    println!("wire: {} frames over {:.2} s, {} STEERING_CMD", wire.len(), span_ns as f64 * 1e-9, cmds.len());
-    assert!(span_ns >= 5_000_000_000, "exchange lasted only {span_ns} ns");
+    println!(
+        "wire: {} frames over {:.2} s, {} STEERING_CMD",
+        wire.len(),
+        span_ns as f64 * 1e-9,
+        cmds.len()
+    );
+    assert!(
+        span_ns >= 5_000_000_000,
+        "exchange lasted only {span_ns} ns"
+    );
 
     // ---- events in order
     let transitions: Vec<(u64, EngagementState, EngagementState, TransitionCause)> = events
         .iter()
         .filter_map(|e| match *e {
-            PacmodEvent::Transition { t_ns, from, to, cause } => Some((t_ns, from, to, cause)),
+            PacmodEvent::Transition {
+                t_ns,
+                from,
+                to,
+                cause,
+            } => Some((t_ns, from, to, cause)),
             _ => None,
         })
         .collect();
@@ -188,20 +234,33 @@ async fn node_and_simulated_pacmod_over_vcan0() {
         .filter(|t| t.2 == EngagementState::Engaged)
         .map(|t| t.0)
         .collect();
-    assert_eq!(engaged.len(), 2, "expected two engagements: {transitions:?}");
+    assert_eq!(
+        engaged.len(),
+        2,
+        "expected two engagements: {transitions:?}"
+    );
     assert!(engaged[0] < torque_at && engaged[1] > reengage_at);
     assert!(engaged[0] < at(300) + 500_000_000, "first engage too slow");
     assert!(!interventions.is_empty(), "no intervention recorded");
     let int = interventions[0];
-    assert!(int.t_ns >= torque_at && int.t_ns < torque_at + 200_000_000, "intervention at {} (torque at {torque_at})", int.t_ns);
+    assert!(
+        int.t_ns >= torque_at && int.t_ns < torque_at + 200_000_000,
+        "intervention at {} (torque at {torque_at})",
+        int.t_ns
+    );
     assert!(int.engaged_for_ns > 1_000_000_000);
     assert!(
-        transitions.iter().any(|t| t.2 == EngagementState::Overridden && matches!(t.3, TransitionCause::Intervention(_))),
+        transitions
+            .iter()
+            .any(|t| t.2 == EngagementState::Overridden
+                && matches!(t.3, TransitionCause::Intervention(_))),
         "no Overridden transition: {transitions:?}"
     );
     // never re-engaged on its own between the intervention and the request
     assert!(
-        !transitions.iter().any(|t| t.0 > int.t_ns && t.0 < reengage_at && t.2.is_armed()),
+        !transitions
+            .iter()
+            .any(|t| t.0 > int.t_ns && t.0 < reengage_at && t.2.is_armed()),
         "re-armed without a request: {transitions:?}"
     );
 
@@ -214,27 +273,64 @@ async fn node_and_simulated_pacmod_over_vcan0() {
     assert!(first.get("cause").is_some() && first.get("raw_torque").is_some());
 
     // ---- hold: ENABLE=1 on every command, re-sent every cycle
-    let hold: Vec<_> = cmds.iter().filter(|(t, _)| *t > engaged[0] + CYCLE_NS && *t < torque_at).collect();
-    assert!(hold.len() > 40, "only {} commands while holding", hold.len());
-    assert!(hold.iter().all(|(_, c)| c.flags.enable && !c.flags.clear_override), "ENABLE not held");
+    let hold: Vec<_> = cmds
+        .iter()
+        .filter(|(t, _)| *t > engaged[0] + CYCLE_NS && *t < torque_at)
+        .collect();
+    assert!(
+        hold.len() > 40,
+        "only {} commands while holding",
+        hold.len()
+    );
+    assert!(
+        hold.iter()
+            .all(|(_, c)| c.flags.enable && !c.flags.clear_override),
+        "ENABLE not held"
+    );
     let gaps: Vec<u64> = hold.windows(2).map(|w| w[1].0 - w[0].0).collect();
     let mean = gaps.iter().sum::<u64>() as f64 / gaps.len() as f64;
     let max = *gaps.iter().max().unwrap();
-    println!("hold: {} STEERING_CMD, period mean {:.2} ms, max {:.2} ms", hold.len(), mean * 1e-6, max as f64 * 1e-6);
+    println!(
+        "hold: {} STEERING_CMD, period mean {:.2} ms, max {:.2} ms",
+        hold.len(),
+        mean * 1e-6,
+        max as f64 * 1e-6
+    );
     assert!((30e6..37e6).contains(&mean), "command period {mean} ns");
-    assert!(max < 100_000_000, "a {max} ns gap would trip the PACMod watchdog");
+    assert!(
+        max < 100_000_000,
+        "a {max} ns gap would trip the PACMod watchdog"
+    );
 
     // ---- intervention: ENABLE=0 on the wire within one command cycle
-    let after: Vec<_> = cmds.iter().filter(|(t, _)| *t > int.t_ns && *t < reengage_at).collect();
+    let after: Vec<_> = cmds
+        .iter()
+        .filter(|(t, _)| *t > int.t_ns && *t < reengage_at)
+        .collect();
     let (t_first, c_first) = after[0];
     let latency_ns = t_first - int.t_ns;
-    println!("intervention ({:?}) -> first ENABLE=0 STEERING_CMD on the wire: {:.2} ms", int.cause, latency_ns as f64 * 1e-6);
-    assert!(!c_first.flags.enable, "first command after the intervention still enables");
-    assert!(latency_ns <= CYCLE_NS, "ENABLE=0 after {latency_ns} ns (> one cycle)");
-    assert!(after.iter().all(|(_, c)| !c.flags.enable), "ENABLE=1 sent while overridden");
+    println!(
+        "intervention ({:?}) -> first ENABLE=0 STEERING_CMD on the wire: {:.2} ms",
+        int.cause,
+        latency_ns as f64 * 1e-6
+    );
+    assert!(
+        !c_first.flags.enable,
+        "first command after the intervention still enables"
+    );
+    assert!(
+        latency_ns <= CYCLE_NS,
+        "ENABLE=0 after {latency_ns} ns (> one cycle)"
+    );
+    assert!(
+        after.iter().all(|(_, c)| !c.flags.enable),
+        "ENABLE=1 sent while overridden"
+    );
     // the simulated PACMod latched the override
     assert!(sim.counters().overrides_latched >= 1);
-    assert!(steer_rpts.iter().any(|(t, r)| *t > torque_at && *t < reengage_at && r.status.override_active));
+    assert!(steer_rpts
+        .iter()
+        .any(|(t, r)| *t > torque_at && *t < reengage_at && r.status.override_active));
 
     // ---- re-engage: CLEAR_OVERRIDE=1/ENABLE=0, then CLEAR_OVERRIDE=0/ENABLE=1
     let re: Vec<_> = cmds.iter().filter(|(t, _)| *t > reengage_at).collect();
@@ -242,12 +338,20 @@ async fn node_and_simulated_pacmod_over_vcan0() {
         .iter()
         .position(|(_, c)| c.flags.clear_override)
         .expect("no CLEAR_OVERRIDE frame after the re-engage request");
-    assert!(!re[i_clear].1.flags.enable, "CLEAR_OVERRIDE frame must not enable");
+    assert!(
+        !re[i_clear].1.flags.enable,
+        "CLEAR_OVERRIDE frame must not enable"
+    );
     let (_, next) = re[i_clear + 1];
-    assert!(next.flags.enable && !next.flags.clear_override, "second frame of the sequence: {next:?}");
+    assert!(
+        next.flags.enable && !next.flags.clear_override,
+        "second frame of the sequence: {next:?}"
+    );
     assert!(re[..i_clear].iter().all(|(_, c)| !c.flags.enable));
     assert!(
-        steer_rpts.last().is_some_and(|(_, r)| r.status.enabled && !r.status.override_active),
+        steer_rpts
+            .last()
+            .is_some_and(|(_, r)| r.status.enabled && !r.status.override_active),
         "simulated PACMod not enabled at the end"
     );
     assert_eq!(sim.counters().enable_edges, 2);

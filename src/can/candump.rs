@@ -21,9 +21,14 @@ pub enum LogKind {
     Data(CanFrame),
     Error(ErrorFrame),
     /// A remote frame (id, dlc); carries no data.
-    Remote { id: u32, extended: bool },
+    Remote {
+        id: u32,
+        extended: bool,
+    },
     /// A CAN FD frame (not used by PACMod 3; skipped).
-    Fd { id: u32 },
+    Fd {
+        id: u32,
+    },
 }
 
 /// One parsed line.
@@ -68,14 +73,21 @@ pub fn parse_line(line: &str) -> Result<LogLine<'_>, CandumpError> {
 fn parse_time(ts: &str) -> Option<u64> {
     let inner = ts.strip_prefix('(')?.strip_suffix(')')?;
     let (secs, frac) = inner.split_once('.').unwrap_or((inner, ""));
-    if secs.is_empty() || !secs.bytes().all(|b| b.is_ascii_digit()) || !frac.bytes().all(|b| b.is_ascii_digit()) {
+    if secs.is_empty()
+        || !secs.bytes().all(|b| b.is_ascii_digit())
+        || !frac.bytes().all(|b| b.is_ascii_digit())
+    {
         return None;
     }
     if frac.len() > 9 {
         return None;
     }
     let s: u64 = secs.parse().ok()?;
-    let mut ns: u64 = if frac.is_empty() { 0 } else { frac.parse().ok()? };
+    let mut ns: u64 = if frac.is_empty() {
+        0
+    } else {
+        frac.parse().ok()?
+    };
     for _ in frac.len()..9 {
         ns *= 10;
     }
@@ -83,23 +95,36 @@ fn parse_time(ts: &str) -> Option<u64> {
 }
 
 fn parse_frame(s: &str) -> Result<LogKind, CandumpError> {
-    let (id_s, rest) = s.split_once('#').ok_or_else(|| CandumpError::Frame(s.to_string()))?;
+    let (id_s, rest) = s
+        .split_once('#')
+        .ok_or_else(|| CandumpError::Frame(s.to_string()))?;
     let (raw_id, extended) = match id_s.len() {
-        3 => (u32::from_str_radix(id_s, 16).map_err(|_| CandumpError::Id(id_s.to_string()))?, false),
-        8 => (u32::from_str_radix(id_s, 16).map_err(|_| CandumpError::Id(id_s.to_string()))?, true),
+        3 => (
+            u32::from_str_radix(id_s, 16).map_err(|_| CandumpError::Id(id_s.to_string()))?,
+            false,
+        ),
+        8 => (
+            u32::from_str_radix(id_s, 16).map_err(|_| CandumpError::Id(id_s.to_string()))?,
+            true,
+        ),
         _ => return Err(CandumpError::Id(id_s.to_string())),
     };
     if !id_s.bytes().all(|b| b.is_ascii_hexdigit()) || (!extended && raw_id > 0x7FF) {
         return Err(CandumpError::Id(id_s.to_string()));
     }
     if rest.starts_with('#') {
-        return Ok(LogKind::Fd { id: raw_id & 0x1FFF_FFFF });
+        return Ok(LogKind::Fd {
+            id: raw_id & 0x1FFF_FFFF,
+        });
     }
     if let Some(dlc) = rest.strip_prefix('R').or_else(|| rest.strip_prefix('r')) {
-        if !dlc.is_empty() && !(dlc.len() == 1 && dlc.bytes().all(|b| b.is_ascii_digit())) {
+        if !dlc.is_empty() && (dlc.len() != 1 || !dlc.bytes().all(|b| b.is_ascii_digit())) {
             return Err(CandumpError::Data(rest.to_string()));
         }
-        return Ok(LogKind::Remote { id: raw_id & 0x1FFF_FFFF, extended });
+        return Ok(LogKind::Remote {
+            id: raw_id & 0x1FFF_FFFF,
+            extended,
+        });
     }
     let mut data = [0u8; 8];
     let mut len = 0usize;
@@ -119,7 +144,12 @@ fn parse_frame(s: &str) -> Result<LogKind, CandumpError> {
     if extended && raw_id > 0x1FFF_FFFF {
         return Err(CandumpError::Id(id_s.to_string()));
     }
-    Ok(LogKind::Data(CanFrame { id: raw_id, extended, len: len as u8, data }))
+    Ok(LogKind::Data(CanFrame {
+        id: raw_id,
+        extended,
+        len: len as u8,
+        data,
+    }))
 }
 
 fn hex_val(b: u8) -> u8 {
@@ -134,7 +164,12 @@ fn hex_val(b: u8) -> u8 {
 /// Formats a data frame as a `candump -l` line (no newline).
 pub fn format_line(t_ns: u64, iface: &str, frame: &CanFrame) -> String {
     use std::fmt::Write;
-    let mut s = format!("({}.{:06}) {} ", t_ns / 1_000_000_000, (t_ns % 1_000_000_000) / 1000, iface);
+    let mut s = format!(
+        "({}.{:06}) {} ",
+        t_ns / 1_000_000_000,
+        (t_ns % 1_000_000_000) / 1000,
+        iface
+    );
     if frame.extended {
         let _ = write!(s, "{:08X}#", frame.id);
     } else {
@@ -174,7 +209,14 @@ impl<R: BufRead> CandumpReader<R> {
     pub const KEEP_ERRORS: usize = 10;
 
     pub fn new(input: R) -> Self {
-        Self { input, line: String::new(), line_no: 0, bad_lines: 0, first_errors: Vec::new(), io_error: None }
+        Self {
+            input,
+            line: String::new(),
+            line_no: 0,
+            bad_lines: 0,
+            first_errors: Vec::new(),
+            io_error: None,
+        }
     }
 }
 
@@ -208,7 +250,12 @@ impl<R: BufRead> Iterator for CandumpReader<R> {
             }
             match parse_line(t) {
                 Ok(l) => {
-                    return Some(LogRecord { line_no: self.line_no, t_ns: l.t_ns, iface: l.iface.to_string(), kind: l.kind })
+                    return Some(LogRecord {
+                        line_no: self.line_no,
+                        t_ns: l.t_ns,
+                        iface: l.iface.to_string(),
+                        kind: l.kind,
+                    })
                 }
                 Err(e) => {
                     self.bad_lines += 1;
@@ -230,7 +277,13 @@ mod tests {
         let l = parse_line("(1436509052.249713) vcan0 12C#01FC180BB8000000").unwrap();
         assert_eq!(l.t_ns, 1_436_509_052_249_713_000);
         assert_eq!(l.iface, "vcan0");
-        assert_eq!(l.kind, LogKind::Data(CanFrame::new(0x12C, [0x01, 0xFC, 0x18, 0x0B, 0xB8, 0, 0, 0])));
+        assert_eq!(
+            l.kind,
+            LogKind::Data(CanFrame::new(
+                0x12C,
+                [0x01, 0xFC, 0x18, 0x0B, 0xB8, 0, 0, 0]
+            ))
+        );
     }
 
     #[test]
@@ -245,9 +298,21 @@ mod tests {
             }
             k => panic!("{k:?}"),
         }
-        assert_eq!(parse_line("(2.0) can0 123#R").unwrap().kind, LogKind::Remote { id: 0x123, extended: false });
-        assert_eq!(parse_line("(2.0) can0 123##1112233").unwrap().kind, LogKind::Fd { id: 0x123 });
-        match parse_line("(2.0) can0 20000040#0000000000000000").unwrap().kind {
+        assert_eq!(
+            parse_line("(2.0) can0 123#R").unwrap().kind,
+            LogKind::Remote {
+                id: 0x123,
+                extended: false
+            }
+        );
+        assert_eq!(
+            parse_line("(2.0) can0 123##1112233").unwrap().kind,
+            LogKind::Fd { id: 0x123 }
+        );
+        match parse_line("(2.0) can0 20000040#0000000000000000")
+            .unwrap()
+            .kind
+        {
             LogKind::Error(e) => assert!(e.is_bus_off()),
             k => panic!("{k:?}"),
         }
@@ -264,15 +329,42 @@ mod tests {
     #[test]
     fn rejects_bad_lines_with_reasons() {
         assert_eq!(parse_line("vcan0 12C#00"), Err(CandumpError::Fields(2)));
-        assert!(matches!(parse_line("(12x.3) vcan0 12C#00"), Err(CandumpError::Timestamp(_))));
-        assert!(matches!(parse_line("1.3 vcan0 12C#00"), Err(CandumpError::Timestamp(_))));
-        assert!(matches!(parse_line("(1.3) vcan0 12C00"), Err(CandumpError::Frame(_))));
-        assert!(matches!(parse_line("(1.3) vcan0 12#00"), Err(CandumpError::Id(_))));
-        assert!(matches!(parse_line("(1.3) vcan0 800#00"), Err(CandumpError::Id(_))));
-        assert!(matches!(parse_line("(1.3) vcan0 12G#00"), Err(CandumpError::Id(_))));
-        assert!(matches!(parse_line("(1.3) vcan0 12C#0"), Err(CandumpError::Data(_))));
-        assert!(matches!(parse_line("(1.3) vcan0 12C#000000000000000000"), Err(CandumpError::Data(_))));
-        assert!(matches!(parse_line("(1.3) vcan0 12C#ZZ"), Err(CandumpError::Data(_))));
+        assert!(matches!(
+            parse_line("(12x.3) vcan0 12C#00"),
+            Err(CandumpError::Timestamp(_))
+        ));
+        assert!(matches!(
+            parse_line("1.3 vcan0 12C#00"),
+            Err(CandumpError::Timestamp(_))
+        ));
+        assert!(matches!(
+            parse_line("(1.3) vcan0 12C00"),
+            Err(CandumpError::Frame(_))
+        ));
+        assert!(matches!(
+            parse_line("(1.3) vcan0 12#00"),
+            Err(CandumpError::Id(_))
+        ));
+        assert!(matches!(
+            parse_line("(1.3) vcan0 800#00"),
+            Err(CandumpError::Id(_))
+        ));
+        assert!(matches!(
+            parse_line("(1.3) vcan0 12G#00"),
+            Err(CandumpError::Id(_))
+        ));
+        assert!(matches!(
+            parse_line("(1.3) vcan0 12C#0"),
+            Err(CandumpError::Data(_))
+        ));
+        assert!(matches!(
+            parse_line("(1.3) vcan0 12C#000000000000000000"),
+            Err(CandumpError::Data(_))
+        ));
+        assert!(matches!(
+            parse_line("(1.3) vcan0 12C#ZZ"),
+            Err(CandumpError::Data(_))
+        ));
     }
 
     #[test]
@@ -280,7 +372,12 @@ mod tests {
         let f = CanFrame::new(0x12C, [0x01, 0xFC, 0x18, 0x0B, 0xB8, 0, 0, 0]);
         let s = format_line(1_436_509_052_249_713_000, "vcan0", &f);
         assert_eq!(s, "(1436509052.249713) vcan0 12C#01FC180BB8000000");
-        let e = CanFrame { id: 0x1234_5678, extended: true, len: 2, data: [0xAB, 0xCD, 0, 0, 0, 0, 0, 0] };
+        let e = CanFrame {
+            id: 0x1234_5678,
+            extended: true,
+            len: 2,
+            data: [0xAB, 0xCD, 0, 0, 0, 0, 0, 0],
+        };
         let s = format_line(5, "can1", &e);
         assert_eq!(s, "(0.000000) can1 12345678#ABCD");
         assert_eq!(parse_line(&s).unwrap().kind, LogKind::Data(e));

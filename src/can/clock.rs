@@ -42,7 +42,10 @@ pub fn realtime_ns() -> u64 {
 }
 
 fn clock_ns(id: libc::clockid_t) -> u64 {
-    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
     // SAFETY: `ts` is a valid, writable timespec; clock_gettime only writes it.
     let rc = unsafe { libc::clock_gettime(id, &mut ts) };
     if rc != 0 {
@@ -65,7 +68,9 @@ impl TokioClock {
     pub const START_NS: u64 = 1_000_000_000;
 
     pub fn new() -> Self {
-        Self { epoch: tokio::time::Instant::now() }
+        Self {
+            epoch: tokio::time::Instant::now(),
+        }
     }
 }
 

@@ -73,7 +73,10 @@ pub struct DriveIo<I, O> {
 
 impl<I, O> Default for DriveIo<I, O> {
     fn default() -> Self {
-        Self { inputs: None, outputs: None }
+        Self {
+            inputs: None,
+            outputs: None,
+        }
     }
 }
 
@@ -247,7 +250,15 @@ mod tests {
     }
 
     fn ticker() -> Ticker {
-        Ticker { period_ns: 10_000_000, next_ns: None, due: false, seq: 0, heard: vec![], out: vec![], events: 0 }
+        Ticker {
+            period_ns: 10_000_000,
+            next_ns: None,
+            due: false,
+            seq: 0,
+            heard: vec![],
+            out: vec![],
+            events: 0,
+        }
     }
 
     #[tokio::test]
@@ -263,8 +274,23 @@ mod tests {
         let stop = tokio::time::sleep(Duration::from_millis(205));
         let stop_b = tokio::time::sleep(Duration::from_millis(205));
         let (ra, rb) = tokio::join!(
-            drive(&mut bus_a, &mut a, &MonotonicClock, DriveIo { inputs: Some(in_rx), outputs: Some(out_tx) }, stop),
-            drive(&mut bus_b, &mut b, &MonotonicClock, DriveIo::default(), stop_b),
+            drive(
+                &mut bus_a,
+                &mut a,
+                &MonotonicClock,
+                DriveIo {
+                    inputs: Some(in_rx),
+                    outputs: Some(out_tx)
+                },
+                stop
+            ),
+            drive(
+                &mut bus_b,
+                &mut b,
+                &MonotonicClock,
+                DriveIo::default(),
+                stop_b
+            ),
         );
         assert_eq!(ra.end, DriveEnd::Stopped);
         // 20 periods of 10 ms in 205 ms, allow scheduling slack
@@ -287,7 +313,14 @@ mod tests {
         let mut bus_a = hub.endpoint(64);
         bus_a.inject_down(true);
         let mut a = ticker();
-        let r = drive(&mut bus_a, &mut a, &MonotonicClock, DriveIo::default(), tokio::time::sleep(Duration::from_millis(55))).await;
+        let r = drive(
+            &mut bus_a,
+            &mut a,
+            &MonotonicClock,
+            DriveIo::default(),
+            tokio::time::sleep(Duration::from_millis(55)),
+        )
+        .await;
         assert_eq!(a.events, 1);
         assert_eq!(r.bus_events, 1);
         assert!(r.send_errors >= 4, "{r:?}");

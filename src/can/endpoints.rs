@@ -5,17 +5,27 @@
 use super::bus::BusEvent;
 use super::driver::Endpoint;
 use super::frame::{CanFrame, TimedFrame};
-use crate::pacmod::{DisengageRequest, LongitudinalPlant, PacmodController, PacmodEvent, PacmodSim, SimFault};
+use crate::pacmod::{
+    DisengageRequest, LongitudinalPlant, PacmodController, PacmodEvent, PacmodSim, SimFault,
+};
 
 /// Inputs to the node's controller.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum ControllerInput {
     /// The model's steering-wheel angle setpoint.
-    Steering { angle_rad: f64 },
+    Steering {
+        angle_rad: f64,
+    },
     /// Accelerator and brake pedal ratios.
-    Longitudinal { accel_pedal: f64, brake_pedal: f64 },
+    Longitudinal {
+        accel_pedal: f64,
+        brake_pedal: f64,
+    },
     /// Vehicle position (map frame) for intervention records.
-    Position { x_m: f64, y_m: f64 },
+    Position {
+        x_m: f64,
+        y_m: f64,
+    },
     /// The operator's explicit engage request.
     Engage,
     Disengage(DisengageRequest),
@@ -42,10 +52,13 @@ impl Endpoint for PacmodController {
 
     fn handle_input(&mut self, input: ControllerInput, now_ns: u64) {
         match input {
-            ControllerInput::Steering { angle_rad } => self.set_steering_setpoint(angle_rad, now_ns),
-            ControllerInput::Longitudinal { accel_pedal, brake_pedal } => {
-                self.set_longitudinal(accel_pedal, brake_pedal, now_ns)
+            ControllerInput::Steering { angle_rad } => {
+                self.set_steering_setpoint(angle_rad, now_ns)
             }
+            ControllerInput::Longitudinal {
+                accel_pedal,
+                brake_pedal,
+            } => self.set_longitudinal(accel_pedal, brake_pedal, now_ns),
             ControllerInput::Position { x_m, y_m } => self.set_position_m(x_m, y_m),
             ControllerInput::Engage => self.request_engage(now_ns),
             ControllerInput::Disengage(why) => self.request_disengage(why, now_ns),
@@ -74,11 +87,16 @@ impl Endpoint for PacmodController {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum SimInput {
     /// The driver applies `raw` torque for `duration_ns`.
-    DriverTorque { raw: f64, duration_ns: u64 },
+    DriverTorque {
+        raw: f64,
+        duration_ns: u64,
+    },
     InjectFault(SimFault),
     ClearFault(SimFault),
     /// Put the wheel at an angle (as if turned by hand).
-    SetWheel { angle_rad: f64 },
+    SetWheel {
+        angle_rad: f64,
+    },
 }
 
 impl<P: LongitudinalPlant> Endpoint for PacmodSim<P> {
@@ -91,7 +109,9 @@ impl<P: LongitudinalPlant> Endpoint for PacmodSim<P> {
 
     fn handle_input(&mut self, input: SimInput, now_ns: u64) {
         match input {
-            SimInput::DriverTorque { raw, duration_ns } => self.apply_driver_torque(raw, duration_ns, now_ns),
+            SimInput::DriverTorque { raw, duration_ns } => {
+                self.apply_driver_torque(raw, duration_ns, now_ns)
+            }
             SimInput::InjectFault(f) => self.inject_fault(f, now_ns),
             SimInput::ClearFault(f) => self.clear_fault(f, now_ns),
             SimInput::SetWheel { angle_rad } => self.set_wheel_angle_rad(angle_rad),
@@ -135,7 +155,10 @@ mod tests {
         let (ev_tx, mut ev_rx) = mpsc::channel(64);
         let script = async move {
             for i in 0..20 {
-                in_tx.send(ControllerInput::Steering { angle_rad: 0.1 }).await.unwrap();
+                in_tx
+                    .send(ControllerInput::Steering { angle_rad: 0.1 })
+                    .await
+                    .unwrap();
                 if i == 3 {
                     in_tx.send(ControllerInput::Engage).await.unwrap();
                 }
@@ -144,8 +167,23 @@ mod tests {
         };
         let (_, rn, rs) = tokio::join!(
             script,
-            drive(&mut node_bus, &mut ctl, &clock, DriveIo { inputs: Some(in_rx), outputs: Some(ev_tx) }, tokio::time::sleep(Duration::from_millis(600))),
-            drive(&mut sim_bus, &mut sim, &clock, DriveIo::default(), tokio::time::sleep(Duration::from_millis(600))),
+            drive(
+                &mut node_bus,
+                &mut ctl,
+                &clock,
+                DriveIo {
+                    inputs: Some(in_rx),
+                    outputs: Some(ev_tx)
+                },
+                tokio::time::sleep(Duration::from_millis(600))
+            ),
+            drive(
+                &mut sim_bus,
+                &mut sim,
+                &clock,
+                DriveIo::default(),
+                tokio::time::sleep(Duration::from_millis(600))
+            ),
         );
         assert!(rn.frames_out > 10 && rs.frames_out > 10, "{rn:?} {rs:?}");
         assert_eq!(ctl.state(), EngagementState::Engaged, "events: {:?}", {
@@ -159,7 +197,11 @@ mod tests {
         assert_eq!(sim.counters().enable_edges, 1);
         let mut engaged = false;
         while let Ok(e) = ev_rx.try_recv() {
-            if let PacmodEvent::Transition { to: EngagementState::Engaged, .. } = e {
+            if let PacmodEvent::Transition {
+                to: EngagementState::Engaged,
+                ..
+            } = e
+            {
                 engaged = true;
             }
         }

@@ -64,7 +64,10 @@ impl ErrorFrame {
         let mut data = [0u8; 8];
         let n = payload.len().min(8);
         data[..n].copy_from_slice(&payload[..n]);
-        Self { classes: can_id & CAN_ERR_MASK, data }
+        Self {
+            classes: can_id & CAN_ERR_MASK,
+            data,
+        }
     }
 
     fn has(&self, c: u32) -> bool {
@@ -99,7 +102,8 @@ impl ErrorFrame {
 
     /// Protocol violation (type byte, location byte), if reported.
     pub fn protocol(&self) -> Option<(u8, u8)> {
-        self.has(class::PROTOCOL).then_some((self.data[2], self.data[3]))
+        self.has(class::PROTOCOL)
+            .then_some((self.data[2], self.data[3]))
     }
 
     /// Transceiver status byte, if reported.
@@ -109,7 +113,8 @@ impl ErrorFrame {
 
     /// (tx error counter, rx error counter), if reported.
     pub fn counters(&self) -> Option<(u8, u8)> {
-        self.has(class::COUNTERS).then_some((self.data[6], self.data[7]))
+        self.has(class::COUNTERS)
+            .then_some((self.data[6], self.data[7]))
     }
 
     /// The controller state this frame implies, if it implies one.
@@ -149,8 +154,19 @@ impl fmt::Display for ErrorFrame {
                 (ctrl::TX_PASSIVE, "tx-passive"),
                 (ctrl::ACTIVE, "back-to-active"),
             ];
-            let set: Vec<&str> = names.iter().filter(|(b, _)| c & b != 0).map(|(_, n)| *n).collect();
-            parts.push(format!("controller({})", if set.is_empty() { "unspecified".into() } else { set.join(",") }));
+            let set: Vec<&str> = names
+                .iter()
+                .filter(|(b, _)| c & b != 0)
+                .map(|(_, n)| *n)
+                .collect();
+            parts.push(format!(
+                "controller({})",
+                if set.is_empty() {
+                    "unspecified".into()
+                } else {
+                    set.join(",")
+                }
+            ));
         }
         if let Some((t, l)) = self.protocol() {
             parts.push(format!("protocol(type {t:#04x}, location {l:#04x})"));

@@ -54,9 +54,20 @@ impl InProcHub {
         let stats = Arc::new(BusStats::default());
         let down = Arc::new(AtomicBool::new(false));
         if let Ok(mut m) = self.inner.members.lock() {
-            m.push(Member { id, tx, stats: Arc::clone(&stats), down: Arc::clone(&down) });
+            m.push(Member {
+                id,
+                tx,
+                stats: Arc::clone(&stats),
+                down: Arc::clone(&down),
+            });
         }
-        InProcBus { id, hub: Arc::clone(&self.inner), rx, stats, down }
+        InProcBus {
+            id,
+            hub: Arc::clone(&self.inner),
+            rx,
+            stats,
+            down,
+        }
     }
 }
 
@@ -80,7 +91,10 @@ impl InProcBus {
         let t_ns = (self.hub.now)();
         let ev = if down {
             BusStats::inc(&self.stats.interface_down);
-            BusEvent::InterfaceDown { t_ns, cause: DownCause::Injected }
+            BusEvent::InterfaceDown {
+                t_ns,
+                cause: DownCause::Injected,
+            }
         } else {
             BusEvent::InterfaceUp { t_ns, attempts: 1 }
         };
@@ -102,7 +116,11 @@ impl CanBus for InProcBus {
         }
         let t_ns = (self.hub.now)();
         let ev = BusEvent::Frame(TimedFrame { t_ns, frame });
-        let members = self.hub.members.lock().map_err(|_| SendError::Closed { id: frame.id })?;
+        let members = self
+            .hub
+            .members
+            .lock()
+            .map_err(|_| SendError::Closed { id: frame.id })?;
         for m in members.iter().filter(|m| m.id != self.id) {
             if m.down.load(Ordering::SeqCst) {
                 continue;
@@ -155,7 +173,11 @@ mod tests {
                 other => panic!("unexpected {other:?}"),
             }
         }
-        assert!(tokio::time::timeout(std::time::Duration::from_millis(10), a.recv()).await.is_err());
+        assert!(
+            tokio::time::timeout(std::time::Duration::from_millis(10), a.recv())
+                .await
+                .is_err()
+        );
         assert_eq!(a.stats().tx_frames, 1);
         assert_eq!(b.stats().rx_frames, 1);
     }
@@ -174,7 +196,10 @@ mod tests {
         b.recv().await.unwrap();
 
         a.inject_down(true);
-        assert_eq!(a.send(CanFrame::new(0x10, [0; 8])), Err(SendError::InterfaceDown { id: 0x10 }));
+        assert_eq!(
+            a.send(CanFrame::new(0x10, [0; 8])),
+            Err(SendError::InterfaceDown { id: 0x10 })
+        );
         assert_eq!(a.stats().tx_dropped_down, 1);
         a.inject_down(false);
         a.send(CanFrame::new(0x10, [9; 8])).unwrap();
@@ -191,7 +216,13 @@ mod tests {
         a.inject_down(true);
         a.inject_down(true); // no duplicate event
         a.inject_down(false);
-        assert!(matches!(a.recv().await, Some(BusEvent::InterfaceDown { cause: DownCause::Injected, .. })));
+        assert!(matches!(
+            a.recv().await,
+            Some(BusEvent::InterfaceDown {
+                cause: DownCause::Injected,
+                ..
+            })
+        ));
         assert!(matches!(a.recv().await, Some(BusEvent::InterfaceUp { .. })));
         assert_eq!(a.stats().interface_down, 1);
     }

@@ -24,7 +24,8 @@ use super::clock::{monotonic_ns, realtime_ns};
 use super::error_frame::{class, CanBusError, ErrorFrame};
 use super::frame::{CanFrame, TimedFrame};
 use socketcan::{
-    CanDataFrame, CanFrame as ScFrame, EmbeddedFrame, ExtendedId, Id, Socket, SocketOptions, StandardId,
+    CanDataFrame, CanFrame as ScFrame, EmbeddedFrame, ExtendedId, Id, Socket, SocketOptions,
+    StandardId,
 };
 use std::io;
 use std::sync::Arc;
@@ -73,12 +74,18 @@ impl SocketCanConfig {
 /// Why the bus could not be opened.
 #[derive(Debug, thiserror::Error)]
 pub enum SocketCanError {
-    #[error("cannot open CAN interface {iface:?}: {source} (does it exist? `ip link show {iface}`)")]
+    #[error(
+        "cannot open CAN interface {iface:?}: {source} (does it exist? `ip link show {iface}`)"
+    )]
     Open { iface: String, source: io::Error },
     #[error("CAN interface {iface:?} is down (`ip link set {iface} up`)")]
     Down { iface: String },
     #[error("cannot configure CAN socket on {iface:?} ({what}): {source}")]
-    Configure { iface: String, what: &'static str, source: io::Error },
+    Configure {
+        iface: String,
+        what: &'static str,
+        source: io::Error,
+    },
     #[error("SocketCanBus::open must be called inside a tokio runtime")]
     NoRuntime,
 }
@@ -97,12 +104,15 @@ impl SocketCanBus {
     /// Opens `cfg.iface` and starts the socket task on the current tokio
     /// runtime.
     pub fn open(cfg: SocketCanConfig) -> Result<Self, SocketCanError> {
-        let handle = tokio::runtime::Handle::try_current().map_err(|_| SocketCanError::NoRuntime)?;
+        let handle =
+            tokio::runtime::Handle::try_current().map_err(|_| SocketCanError::NoRuntime)?;
         // AsyncFd registration needs the runtime context.
         let _guard = handle.enter();
         let sock = open_socket(&cfg)?;
         if !iface_is_up(&cfg.iface) {
-            return Err(SocketCanError::Down { iface: cfg.iface.clone() });
+            return Err(SocketCanError::Down {
+                iface: cfg.iface.clone(),
+            });
         }
         let stats = Arc::new(BusStats::default());
         let tx_capacity = cfg.tx_queue.max(1);
@@ -110,7 +120,14 @@ impl SocketCanBus {
         let (ev_tx, rx) = mpsc::channel(cfg.rx_queue.max(1));
         let iface = cfg.iface.clone();
         let task = handle.spawn(run(cfg, sock, tx_rx, ev_tx, Arc::clone(&stats)));
-        Ok(Self { iface, tx, rx, stats, tx_capacity, task })
+        Ok(Self {
+            iface,
+            tx,
+            rx,
+            stats,
+            tx_capacity,
+            task,
+        })
     }
 
     /// The interface name.
@@ -129,7 +146,10 @@ impl CanBus for SocketCanBus {
             Ok(()) => Ok(()),
             Err(mpsc::error::TrySendError::Full(_)) => {
                 BusStats::inc(&self.stats.tx_queue_full);
-                Err(SendError::QueueFull { id: frame.id, capacity: self.tx_capacity })
+                Err(SendError::QueueFull {
+                    id: frame.id,
+                    capacity: self.tx_capacity,
+                })
             }
             Err(mpsc::error::TrySendError::Closed(_)) => Err(SendError::Closed { id: frame.id }),
         }
@@ -152,17 +172,36 @@ impl Drop for SocketCanBus {
 
 fn open_socket(cfg: &SocketCanConfig) -> Result<AsyncSocket, SocketCanError> {
     let iface = &cfg.iface;
-    let sock =
-        socketcan::CanSocket::open(iface).map_err(|source| SocketCanError::Open { iface: iface.clone(), source })?;
-    let conf = |what: &'static str| move |source| SocketCanError::Configure { iface: iface.clone(), what, source };
-    sock.set_error_filter(cfg.error_mask & class::ALL).map_err(conf("CAN_RAW_ERR_FILTER"))?;
-    sock.set_recv_timestamp(true).map_err(conf("SO_TIMESTAMPNS"))?;
+    let sock = socketcan::CanSocket::open(iface).map_err(|source| SocketCanError::Open {
+        iface: iface.clone(),
+        source,
+    })?;
+    let conf = |what: &'static str| {
+        move |source| SocketCanError::Configure {
+            iface: iface.clone(),
+            what,
+            source,
+        }
+    };
+    sock.set_error_filter(cfg.error_mask & class::ALL)
+        .map_err(conf("CAN_RAW_ERR_FILTER"))?;
+    sock.set_recv_timestamp(true)
+        .map_err(conf("SO_TIMESTAMPNS"))?;
     sock.set_nonblocking(true).map_err(conf("O_NONBLOCK"))?;
     // SAFETY: the CanSocket owns its fd; it is moved into the AsyncFd, which
     // deregisters it before the socket (and its fd) is dropped, and nothing
     // else closes or replaces that fd meanwhile.
-    unsafe { AsyncFd::register_with_interest(sock, Interest::READABLE | Interest::WRITABLE | Interest::ERROR) }
-        .map_err(|e| SocketCanError::Configure { iface: iface.clone(), what: "tokio registration", source: e.into_parts().1 })
+    unsafe {
+        AsyncFd::register_with_interest(
+            sock,
+            Interest::READABLE | Interest::WRITABLE | Interest::ERROR,
+        )
+    }
+    .map_err(|e| SocketCanError::Configure {
+        iface: iface.clone(),
+        what: "tokio registration",
+        source: e.into_parts().1,
+    })
 }
 
 /// Whether `iface` exists and has IFF_UP set (`/sys/class/net/IFACE/flags`).
@@ -174,7 +213,9 @@ pub fn iface_is_up(iface: &str) -> bool {
     match std::fs::read_to_string(path) {
         Ok(s) => {
             let s = s.trim().trim_start_matches("0x");
-            u32::from_str_radix(s, 16).map(|f| f & 1 != 0).unwrap_or(false)
+            u32::from_str_radix(s, 16)
+                .map(|f| f & 1 != 0)
+                .unwrap_or(false)
         }
         Err(_) => false,
     }
@@ -204,10 +245,19 @@ fn from_socketcan(frame: &ScFrame) -> Rx {
         ScFrame::Remote(_) => Rx::Other,
         ScFrame::Data(_) => {
             let extended = raw.can_id & libc::CAN_EFF_FLAG != 0;
-            let id = if extended { raw.can_id & libc::CAN_EFF_MASK } else { raw.can_id & libc::CAN_SFF_MASK };
+            let id = if extended {
+                raw.can_id & libc::CAN_EFF_MASK
+            } else {
+                raw.can_id & libc::CAN_SFF_MASK
+            };
             let mut data = [0u8; 8];
             data[..len].copy_from_slice(&raw.data[..len]);
-            Rx::Data(CanFrame { id, extended, len: len as u8, data })
+            Rx::Data(CanFrame {
+                id,
+                extended,
+                len: len as u8,
+                data,
+            })
         }
     }
 }
@@ -230,7 +280,11 @@ fn mono_from_kernel(ts_real_ns: Option<u64>, stats: &BusStats) -> u64 {
 fn is_interface_gone(e: &io::Error) -> bool {
     matches!(
         e.raw_os_error(),
-        Some(libc::ENETDOWN) | Some(libc::ENODEV) | Some(libc::ENXIO) | Some(libc::EADDRNOTAVAIL) | Some(libc::EBADF)
+        Some(libc::ENETDOWN)
+            | Some(libc::ENODEV)
+            | Some(libc::ENXIO)
+            | Some(libc::EADDRNOTAVAIL)
+            | Some(libc::EBADF)
     )
 }
 
@@ -262,11 +316,25 @@ async fn run(
         drop(sock);
         BusStats::inc(&stats.interface_down);
         warn!(iface = %cfg.iface, ?cause, "CAN interface lost; reopening with backoff");
-        push(&ev_tx, &stats, BusEvent::InterfaceDown { t_ns: monotonic_ns(), cause });
+        push(
+            &ev_tx,
+            &stats,
+            BusEvent::InterfaceDown {
+                t_ns: monotonic_ns(),
+                cause,
+            },
+        );
         match reopen(&cfg, &mut tx_rx, &stats).await {
             Some((s, attempts)) => {
                 info!(iface = %cfg.iface, attempts, "CAN interface back");
-                push(&ev_tx, &stats, BusEvent::InterfaceUp { t_ns: monotonic_ns(), attempts });
+                push(
+                    &ev_tx,
+                    &stats,
+                    BusEvent::InterfaceUp {
+                        t_ns: monotonic_ns(),
+                        attempts,
+                    },
+                );
                 sock = s;
             }
             None => return,
@@ -321,11 +389,26 @@ async fn serve(
 }
 
 /// Writes one frame; `Some(cause)` when the interface is gone.
-async fn write(sock: &AsyncSocket, f: &CanFrame, ev_tx: &mpsc::Sender<BusEvent>, stats: &BusStats) -> Option<DownCause> {
+async fn write(
+    sock: &AsyncSocket,
+    f: &CanFrame,
+    ev_tx: &mpsc::Sender<BusEvent>,
+    stats: &BusStats,
+) -> Option<DownCause> {
     let Some(sf) = to_socketcan(f) else {
         BusStats::inc(&stats.tx_errors);
-        let error = CanBusError::TxFailed { id: f.id, errno: libc::EINVAL };
-        push(ev_tx, stats, BusEvent::Error { t_ns: monotonic_ns(), error });
+        let error = CanBusError::TxFailed {
+            id: f.id,
+            errno: libc::EINVAL,
+        };
+        push(
+            ev_tx,
+            stats,
+            BusEvent::Error {
+                t_ns: monotonic_ns(),
+                error,
+            },
+        );
         return None;
     };
     let mut r = sock.get_ref().write_frame(&sf);
@@ -345,8 +428,18 @@ async fn write(sock: &AsyncSocket, f: &CanFrame, ev_tx: &mpsc::Sender<BusEvent>,
         Err(e) if is_interface_gone(&e) => Some(DownCause::Os { errno: errno(&e) }),
         Err(e) => {
             BusStats::inc(&stats.tx_errors);
-            let error = CanBusError::TxFailed { id: f.id, errno: errno(&e) };
-            push(ev_tx, stats, BusEvent::Error { t_ns: monotonic_ns(), error });
+            let error = CanBusError::TxFailed {
+                id: f.id,
+                errno: errno(&e),
+            };
+            push(
+                ev_tx,
+                stats,
+                BusEvent::Error {
+                    t_ns: monotonic_ns(),
+                    error,
+                },
+            );
             None
         }
     }

@@ -61,7 +61,10 @@ pub enum DbcVerdict {
 }
 
 fn kind_index(kind: MessageKind) -> usize {
-    MessageKind::ALL.iter().position(|k| *k == kind).unwrap_or(0)
+    MessageKind::ALL
+        .iter()
+        .position(|k| *k == kind)
+        .unwrap_or(0)
 }
 
 impl TrafficSurvey {
@@ -89,7 +92,10 @@ impl TrafficSurvey {
             (Err(_), false) => self.codec.kind_of(frame.id),
         };
         let Some(kind) = kind else {
-            *self.other_ids.entry(frame.id | if frame.extended { 0x8000_0000 } else { 0 }).or_insert(0) += 1;
+            *self
+                .other_ids
+                .entry(frame.id | if frame.extended { 0x8000_0000 } else { 0 })
+                .or_insert(0) += 1;
             return r;
         };
         let s = &mut self.kinds[kind_index(kind)];
@@ -127,7 +133,10 @@ impl TrafficSurvey {
 
     /// PACMod frames seen (decoded or not).
     pub fn pacmod_frames(&self) -> u64 {
-        self.kinds.iter().map(|s| s.count + s.wrong_dlc + s.malformed).sum()
+        self.kinds
+            .iter()
+            .map(|s| s.count + s.wrong_dlc + s.malformed)
+            .sum()
     }
 
     pub fn verdict(&self) -> DbcVerdict {
@@ -142,7 +151,11 @@ impl TrafficSurvey {
                     "{} (0x{:X}) never arrived{}",
                     kind.name(),
                     self.codec.id(kind),
-                    if s.wrong_dlc > 0 { " with the expected DLC" } else { "" }
+                    if s.wrong_dlc > 0 {
+                        " with the expected DLC"
+                    } else {
+                        ""
+                    }
                 ));
             }
         }
@@ -163,7 +176,9 @@ impl TrafficSurvey {
         }
         for id in DBC11_SIGNATURE_IDS {
             if let Some(n) = self.other_ids.get(&id) {
-                reasons.push(format!("{n} frames with id 0x{id:X}, which only later DBCs (11) define"));
+                reasons.push(format!(
+                    "{n} frames with id 0x{id:X}, which only later DBCs (11) define"
+                ));
             }
         }
         if reasons.is_empty() {
@@ -233,8 +248,14 @@ mod tests {
         match s.verdict() {
             DbcVerdict::Mismatch { reasons } => {
                 let all = reasons.join("; ");
-                assert!(all.contains("WHEEL_SPEED_RPT (0x407) never arrived"), "{all}");
-                assert!(all.contains("GLOBAL_RPT (0x10) never arrived with the expected DLC"), "{all}");
+                assert!(
+                    all.contains("WHEEL_SPEED_RPT (0x407) never arrived"),
+                    "{all}"
+                );
+                assert!(
+                    all.contains("GLOBAL_RPT (0x10) never arrived with the expected DLC"),
+                    "{all}"
+                );
                 assert!(all.contains("with a DLC other than 8"), "{all}");
                 assert!(all.contains("0x80"), "{all}");
             }

@@ -70,8 +70,18 @@ enum CanCmd {
 
 pub fn run(args: CanArgs) -> anyhow::Result<()> {
     match args.cmd {
-        CanCmd::Decode { source, dbc, seconds, all } => decode(source, dbc, seconds, all),
-        CanCmd::Check { source, dbc, seconds, json } => check(source, dbc, seconds, json),
+        CanCmd::Decode {
+            source,
+            dbc,
+            seconds,
+            all,
+        } => decode(source, dbc, seconds, all),
+        CanCmd::Check {
+            source,
+            dbc,
+            seconds,
+            json,
+        } => check(source, dbc, seconds, json),
     }
 }
 
@@ -79,12 +89,16 @@ fn open_log(path: &PathBuf) -> anyhow::Result<Box<dyn BufRead>> {
     if path.as_os_str() == "-" {
         return Ok(Box::new(BufReader::new(std::io::stdin())));
     }
-    let f = std::fs::File::open(path).with_context(|| format!("cannot open candump log {}", path.display()))?;
+    let f = std::fs::File::open(path)
+        .with_context(|| format!("cannot open candump log {}", path.display()))?;
     Ok(Box::new(BufReader::new(f)))
 }
 
 fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
-    tokio::runtime::Builder::new_current_thread().enable_all().build().context("cannot start the tokio runtime")
+    tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .context("cannot start the tokio runtime")
 }
 
 fn seconds_to_duration(s: f64) -> anyhow::Result<Duration> {
@@ -116,7 +130,12 @@ impl Printer {
         match self.codec.decode(f) {
             Ok(m) => {
                 self.decoded += 1;
-                writeln!(self.out, "{line}  {} {}", m.kind().name(), serde_json::to_string(&m)?)?;
+                writeln!(
+                    self.out,
+                    "{line}  {} {}",
+                    m.kind().name(),
+                    serde_json::to_string(&m)?
+                )?;
             }
             Err(e) if !f.extended && self.codec.kind_of(f.id).is_some() => {
                 self.malformed += 1;
@@ -133,7 +152,10 @@ impl Printer {
     }
 
     fn note(&mut self, t_wall_ns: u64, iface: &str, what: &str) -> anyhow::Result<()> {
-        let (s, us) = (t_wall_ns / 1_000_000_000, (t_wall_ns % 1_000_000_000) / 1000);
+        let (s, us) = (
+            t_wall_ns / 1_000_000_000,
+            (t_wall_ns % 1_000_000_000) / 1000,
+        );
         writeln!(self.out, "({s}.{us:06}) {iface} {what}")?;
         Ok(())
     }
@@ -164,8 +186,14 @@ fn decode(source: Source, dbc: DbcVersion, seconds: Option<f64>, all: bool) -> a
             match rec.kind {
                 LogKind::Data(f) => p.frame(rec.t_ns, &rec.iface, &f)?,
                 LogKind::Error(e) => p.note(rec.t_ns, &rec.iface, &format!("ERROR FRAME: {e}"))?,
-                LogKind::Remote { id, .. } => p.note(rec.t_ns, &rec.iface, &format!("remote frame 0x{id:X}"))?,
-                LogKind::Fd { id } => p.note(rec.t_ns, &rec.iface, &format!("CAN FD frame 0x{id:X} (skipped)"))?,
+                LogKind::Remote { id, .. } => {
+                    p.note(rec.t_ns, &rec.iface, &format!("remote frame 0x{id:X}"))?
+                }
+                LogKind::Fd { id } => p.note(
+                    rec.t_ns,
+                    &rec.iface,
+                    &format!("CAN FD frame 0x{id:X} (skipped)"),
+                )?,
             }
         }
         if let Some(e) = reader.io_error.take() {
@@ -269,15 +297,26 @@ fn check(source: Source, dbc: DbcVersion, seconds: f64, json: bool) -> anyhow::R
             })
         );
     } else {
-        println!("PACMod traffic on {what}: {} frames, {} PACMod (DBC {dbc})", survey.frames, survey.pacmod_frames());
-        println!("{:<18} {:>6} {:>7} {:>9} {:>11} {:>9}", "message", "id", "count", "rate Hz", "max gap ms", "bad DLC");
+        println!(
+            "PACMod traffic on {what}: {} frames, {} PACMod (DBC {dbc})",
+            survey.frames,
+            survey.pacmod_frames()
+        );
+        println!(
+            "{:<18} {:>6} {:>7} {:>9} {:>11} {:>9}",
+            "message", "id", "count", "rate Hz", "max gap ms", "bad DLC"
+        );
         for k in MessageKind::ALL {
             let s = survey.stats(k);
             if s.count == 0 && s.wrong_dlc == 0 && k.is_command() {
                 continue;
             }
             let rate = s.rate_hz().map_or("-".to_string(), |r| format!("{r:.1}"));
-            let gap = if s.count >= 2 { format!("{:.1}", s.max_gap_ns as f64 * 1e-6) } else { "-".to_string() };
+            let gap = if s.count >= 2 {
+                format!("{:.1}", s.max_gap_ns as f64 * 1e-6)
+            } else {
+                "-".to_string()
+            };
             let tag = if k.is_command() { " (command)" } else { "" };
             println!(
                 "{:<18} {:>6} {:>7} {:>9} {:>11} {:>9}{tag}",
@@ -290,11 +329,19 @@ fn check(source: Source, dbc: DbcVersion, seconds: f64, json: bool) -> anyhow::R
             );
         }
         if !survey.other_ids.is_empty() {
-            let ids: Vec<String> = survey.other_ids.iter().take(20).map(|(id, n)| format!("0x{id:X} x{n}")).collect();
+            let ids: Vec<String> = survey
+                .other_ids
+                .iter()
+                .take(20)
+                .map(|(id, n)| format!("0x{id:X} x{n}"))
+                .collect();
             println!("other ids: {}", ids.join(", "));
         }
         if survey.component_counter_mismatch > 0 {
-            println!("COMPONENT_RPT counter/complement disagree in {} frames", survey.component_counter_mismatch);
+            println!(
+                "COMPONENT_RPT counter/complement disagree in {} frames",
+                survey.component_counter_mismatch
+            );
         }
         for n in &notes {
             println!("note: {n}");
@@ -309,7 +356,10 @@ fn check(source: Source, dbc: DbcVersion, seconds: f64, json: bool) -> anyhow::R
         }
         DbcVerdict::NoPacmodTraffic => bail!("no PACMod traffic seen on {what}"),
         DbcVerdict::Mismatch { reasons } => {
-            bail!("PACMod traffic does not fit DBC {dbc}:\n  {}", reasons.join("\n  "))
+            bail!(
+                "PACMod traffic does not fit DBC {dbc}:\n  {}",
+                reasons.join("\n  ")
+            )
         }
     }
 }

@@ -53,7 +53,11 @@ fn init_tracing(filter: &str) {
 }
 
 fn info() -> anyhow::Result<()> {
-    let distro = if cfg!(feature = "humble") { "humble" } else { "jazzy" };
+    let distro = if cfg!(feature = "humble") {
+        "humble"
+    } else {
+        "jazzy"
+    };
     println!(
         "{}",
         serde_json::json!({

@@ -52,7 +52,10 @@ pub struct PacmodSimArgs {
 }
 
 fn secs(s: &str, what: &str) -> anyhow::Result<u64> {
-    let v: f64 = s.trim().parse().with_context(|| format!("{what}: {s:?} is not a number of seconds"))?;
+    let v: f64 = s
+        .trim()
+        .parse()
+        .with_context(|| format!("{what}: {s:?} is not a number of seconds"))?;
     if !(v.is_finite() && (0.0..1e7).contains(&v)) {
         bail!("{what}: {v} s is out of range (0..1e7)");
     }
@@ -76,11 +79,20 @@ fn script(args: &PacmodSimArgs) -> anyhow::Result<Vec<(u64, SimInput)>> {
         let [at, raw, dur] = parts.as_slice() else {
             bail!("--torque {t:?}: expected AT_S:RAW:DURATION_S");
         };
-        let raw: f64 = raw.trim().parse().with_context(|| format!("--torque {t:?}: bad RAW"))?;
+        let raw: f64 = raw
+            .trim()
+            .parse()
+            .with_context(|| format!("--torque {t:?}: bad RAW"))?;
         if !raw.is_finite() {
             bail!("--torque {t:?}: RAW must be finite");
         }
-        v.push((secs(at, "--torque")?, SimInput::DriverTorque { raw, duration_ns: secs(dur, "--torque duration")? }));
+        v.push((
+            secs(at, "--torque")?,
+            SimInput::DriverTorque {
+                raw,
+                duration_ns: secs(dur, "--torque duration")?,
+            },
+        ));
     }
     for (list, inject) in [(&args.fault, true), (&args.clear_fault, false)] {
         for f in list {
@@ -88,7 +100,11 @@ fn script(args: &PacmodSimArgs) -> anyhow::Result<Vec<(u64, SimInput)>> {
                 bail!("{f:?}: expected AT_S:NAME");
             };
             let fault = fault_name(name)?;
-            let input = if inject { SimInput::InjectFault(fault) } else { SimInput::ClearFault(fault) };
+            let input = if inject {
+                SimInput::InjectFault(fault)
+            } else {
+                SimInput::ClearFault(fault)
+            };
             v.push((secs(at, "--fault")?, input));
         }
     }
@@ -99,8 +115,10 @@ fn script(args: &PacmodSimArgs) -> anyhow::Result<Vec<(u64, SimInput)>> {
 pub fn run(args: PacmodSimArgs) -> anyhow::Result<()> {
     let mut params: SimParams = match &args.params {
         Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
-            serde_yaml_ng::from_str(&text).with_context(|| format!("bad simulator parameters in {}", p.display()))?
+            let text = std::fs::read_to_string(p)
+                .with_context(|| format!("cannot read {}", p.display()))?;
+            serde_yaml_ng::from_str(&text)
+                .with_context(|| format!("bad simulator parameters in {}", p.display()))?
         }
         None => SimParams::default(),
     };
@@ -108,7 +126,10 @@ pub fn run(args: PacmodSimArgs) -> anyhow::Result<()> {
         params.dbc_version = v;
     }
     let plan = script(&args)?;
-    let limit = args.seconds.map(|s| secs(&s.to_string(), "--seconds")).transpose()?;
+    let limit = args
+        .seconds
+        .map(|s| secs(&s.to_string(), "--seconds"))
+        .transpose()?;
     let rt = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
@@ -133,7 +154,8 @@ pub fn run(args: PacmodSimArgs) -> anyhow::Result<()> {
         });
         tracing::info!(iface = %args.can, "pacmod-sim running");
         let stop = async move {
-            let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok();
+            let mut term =
+                tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok();
             let term_fut = async {
                 match term.as_mut() {
                     Some(t) => {
@@ -154,7 +176,17 @@ pub fn run(args: PacmodSimArgs) -> anyhow::Result<()> {
                 _ = limit_fut => {}
             }
         };
-        let report = drive(&mut bus, &mut sim, &clock, DriveIo { inputs: Some(rx), outputs: None }, stop).await;
+        let report = drive(
+            &mut bus,
+            &mut sim,
+            &clock,
+            DriveIo {
+                inputs: Some(rx),
+                outputs: None,
+            },
+            stop,
+        )
+        .await;
         feeder.abort();
         println!(
             "{}",
