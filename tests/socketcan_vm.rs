@@ -25,11 +25,16 @@ fn require(iface: &str) {
     );
 }
 
+/// `ip` from the PATH (iproute2), else the VM runner's busybox.
 fn ip(args: &[&str]) {
-    let st = Command::new("ip")
-        .args(args)
-        .status()
-        .unwrap_or_else(|e| panic!("ip {args:?}: {e}"));
+    let st = match Command::new("ip").args(args).status() {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Command::new("/.vcanvm/busybox")
+            .arg("ip")
+            .args(args)
+            .status(),
+        r => r,
+    };
+    let st = st.unwrap_or_else(|e| panic!("ip {args:?}: {e}"));
     assert!(st.success(), "ip {args:?} failed: {st}");
 }
 
