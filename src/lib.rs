@@ -10,7 +10,7 @@
 //! | [`control`] smoothing and safety gate | [`bag`] rosbag2 reader (MCAP, sqlite3) |
 //! | [`pacmod`] codec, scheduler, engagement, interventions, simulator | [`replay`] offline replay and reports |
 //! | [`speed`] expert trajectory lookup and longitudinal control | [`cli`] the `e2e-steer` command |
-//! | [`metrics`] whiteness, errors, histograms | |
+//! | [`metrics`] whiteness, errors, histograms | [`live`] the live node: threads, ROS 2, CAN |
 //! | [`node`] the node core every adapter drives | |
 //!
 //! Units are SI and carried in names (`_rad`, `_rad_s`, `_m_s`, `_ns`);
@@ -21,6 +21,7 @@ pub mod camera;
 pub mod can;
 pub mod config;
 pub mod control;
+pub mod live;
 pub mod metrics;
 pub mod model;
 pub mod msgs;

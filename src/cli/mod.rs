@@ -3,6 +3,8 @@
 use clap::{Parser, Subcommand};
 
 mod infer;
+mod params;
+mod run;
 use std::process::ExitCode;
 
 mod can;
@@ -33,6 +35,11 @@ enum Command {
     Trajectory(trajectory::TrajectoryCommand),
     /// Run a model on JPEG/PNG frames; one JSON line per image.
     Infer(infer::InferArgs),
+    /// The live node: camera -> model -> PACMod over SocketCAN (systemd runs this).
+    Run(run::RunArgs),
+    /// Parameters files: print the defaults, or check a file.
+    #[command(subcommand)]
+    Params(params::ParamsCommand),
     /// Synthetic camera frames from the procedural road renderer.
     #[command(subcommand)]
     Synth(synth::SynthCommand),
@@ -47,6 +54,8 @@ pub fn main() -> ExitCode {
         Command::PacmodSim(args) => pacmod_sim::run(args),
         Command::Trajectory(cmd) => trajectory::run(cmd),
         Command::Infer(args) => infer::run(&args),
+        Command::Run(args) => run::run(args),
+        Command::Params(cmd) => params::run(cmd),
         Command::Synth(cmd) => synth::run(cmd),
     };
     match result {

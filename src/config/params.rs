@@ -12,6 +12,7 @@ use crate::model::ModelParams;
 use crate::node::{ControlCoreParams, NodeParams};
 use crate::pacmod::PacmodParams;
 use crate::preprocess::PreprocessParams;
+use crate::live::IoParams;
 use crate::speed::SpeedParams;
 
 /// Node name under which the parameters live in the file.
@@ -32,6 +33,8 @@ pub struct Params {
     pub pacmod: PacmodParams,
     /// 80 % of the expert's speed: trajectory, lookup, target, controller.
     pub speed: SpeedParams,
+    /// The live node's topics, CAN interface and optional outputs.
+    pub io: IoParams,
 }
 
 /// Why a parameters file could not be used.
@@ -109,6 +112,7 @@ impl Params {
         self.control.validate()?;
         self.pacmod.validate()?;
         self.speed.validate()?;
+        self.io.validate()?;
         if self.speed.enabled
             && self
                 .speed

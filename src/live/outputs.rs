@@ -11,7 +11,8 @@ use crate::msgs::{
 };
 use crate::node::{Diagnostics, NodeOutput};
 use crate::pacmod::{InterventionCause, InterventionLog, InterventionRecord, PacmodEvent};
-use crate::ros::{wall_clock_ns, RosPublisher, SdNotifier};
+use crate::ros::systemd::SdNotifier;
+use crate::ros::{wall_clock_ns, RosPublisher};
 use tokio::sync::mpsc;
 
 /// Publishers and sinks of the output thread.

@@ -77,7 +77,7 @@ pub struct OffRouteParams {
 impl Default for SpeedParams {
     fn default() -> Self {
         Self {
-            enabled: true,
+            enabled: false,
             trajectory_file: None,
             min_points: super::trajectory::MIN_POINTS,
             lookup: LookupParams::default(),

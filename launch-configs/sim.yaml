@@ -1,0 +1,20 @@
+# e2e-steer against the simulated PACMod (tests, HIL bench, demos):
+#   e2e-steer run --params launch-configs/sim.yaml --sim-pacmod
+# or on a vcan / bench CAN interface with `e2e-steer pacmod-sim --can vcan0`:
+#   e2e-steer run --params launch-configs/sim.yaml --can vcan0
+e2e_steer:
+  ros__parameters:
+    model:
+      path: ../models/ebm.onnx
+      formulation: steering
+      output: steering
+    node:
+      inference_rate_hz: 12.0
+      max_frame_age_ms: 100.0
+      camera_timeout_ms: 250.0
+    speed:
+      enabled: false
+    io:
+      can_interface: vcan0
+      intervention_log: /tmp/e2e-steer-sim-interventions.jsonl
+      publish_can_frames: true

@@ -1,0 +1,43 @@
+//! `e2e-steer run`: the live node on the car (or against the simulated
+//! PACMod with `--sim-pacmod`).
+
+use anyhow::Context;
+use clap::Args;
+use e2e_steer::config::Params;
+use e2e_steer::live::{run as run_live, RunOptions};
+use std::path::PathBuf;
+use std::time::Duration;
+
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    /// ROS 2 parameters file (`e2e_steer: ros__parameters: ...`).
+    #[arg(long)]
+    params: PathBuf,
+    /// Override `io.can_interface` (e.g. `can0`, `vcan0`).
+    #[arg(long)]
+    can: Option<String>,
+    /// Run against the simulated PACMod on an in-process bus (no CAN needed).
+    #[arg(long)]
+    sim_pacmod: bool,
+    /// Stop after this many seconds (default: until SIGINT / SIGTERM).
+    #[arg(long)]
+    seconds: Option<f64>,
+}
+
+pub fn run(args: RunArgs) -> anyhow::Result<()> {
+    let mut params = Params::from_file(&args.params)
+        .with_context(|| format!("loading parameters {}", args.params.display()))?;
+    if let Some(c) = args.can {
+        params.io.can_interface = c;
+        params.validate().context("--can")?;
+    }
+    let duration = match args.seconds {
+        Some(s) if s.is_finite() && s > 0.0 => Some(Duration::from_secs_f64(s)),
+        Some(s) => anyhow::bail!("--seconds must be positive, got {s}"),
+        None => None,
+    };
+    let opts = RunOptions { sim_pacmod: args.sim_pacmod, duration };
+    let report = run_live(&params, &opts).context("e2e_steer failed to start")?;
+    println!("{}", serde_json::to_string(&report)?);
+    Ok(())
+}
