@@ -16,7 +16,7 @@ mod synth;
 #[command(name = "e2e-steer", version, about = "End-to-end neural steering over PACMod 3", long_about = None)]
 struct Cli {
     /// Log filter (tracing EnvFilter syntax), e.g. `info` or `e2e_steer=debug`.
-    #[arg(long, global = true, env = "E2E_STEER_LOG", default_value = "info")]
+    #[arg(long, global = true, env = "E2E_STEER_LOG", default_value = "info,rustdds=warn,ros2_client=warn")]
     log: String,
     #[command(subcommand)]
     command: Command,
