@@ -17,6 +17,11 @@ publish: camera frames (sensor_msgs/CompressedImage JPEG, from files or
         --engage-at 1.0:true --stale-every 10 --stale-age-ms 300 \\
         --camera-stop-after 6 --manifest sent.jsonl
 
+  With ``--stale-run N`` the last N frames of every ``--stale-every`` block
+  are stale (a burst); ``--torque-at S:RAW`` publishes std_msgs/Float64 on
+  ``/pacmod_sim/driver_torque`` (the simulated PACMod of
+  ``e2e-steer run --sim-pacmod``) at S seconds.
+
 subscribe: records /e2e_steer/steering_cmd, /diagnostics and
   /e2e_steer/interventions (plus --topic NAME=TYPE) as JSON lines
   ``{"topic", "recv_unix_ns", "msg"}``; prints ``READY`` when its readers
@@ -42,6 +47,7 @@ os.environ.setdefault("CYCLONEDDS_URI", "file://" + os.path.join(HERE, "cycloned
 
 from cyclonedds.core import Policy, Qos, ReadCondition, SampleState, ViewState, InstanceState, WaitSet  # noqa: E402
 from cyclonedds.domain import DomainParticipant  # noqa: E402
+from cyclonedds.internal import InvalidSample  # noqa: E402
 from cyclonedds.pub import DataWriter  # noqa: E402
 from cyclonedds.sub import DataReader  # noqa: E402
 from cyclonedds.topic import Topic  # noqa: E402
@@ -160,6 +166,17 @@ def parse_events(specs):
     return sorted(out)
 
 
+def parse_torque(specs):
+    out = []
+    for s in specs or []:
+        at, _, val = s.partition(":")
+        try:
+            out.append((float(at), float(val)))
+        except ValueError:
+            raise SystemExit(f"--torque-at {s!r}: expected SECONDS:RAW")
+    return sorted(out)
+
+
 def wait_matched(writers, timeout_s):
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline and not _stop:
@@ -194,11 +211,18 @@ def cmd_publish(a):
         engage_w = DataWriter(dp, Topic(dp, R.topic_dds_name(a.engage_topic), R.Bool), qos=Qos(
             Policy.Reliability.Reliable(duration(milliseconds=100)), Policy.Durability.Volatile,
             Policy.History.KeepLast(1)))
+    torques = parse_torque(a.torque_at)
+    torque_w = None
+    if torques:
+        torque_w = DataWriter(dp, Topic(dp, R.topic_dds_name(a.torque_topic), R.Float64), qos=Qos(
+            Policy.Reliability.Reliable(duration(milliseconds=100)), Policy.Durability.Volatile,
+            Policy.History.KeepLast(10)))
     poses = PoseSource([float(v) for v in a.pose_start.split(",")], a.pose_speed, a.pose_csv)
     manifest = open(a.manifest, "w") if a.manifest else None
 
     if a.wait_subscribers > 0:
-        writers = [cam_w] + ([pose_w] if pose_w else []) + ([engage_w] if engage_w else [])
+        writers = [cam_w] + ([pose_w] if pose_w else []) + ([engage_w] if engage_w else []) \
+            + ([torque_w] if torque_w else [])
         if not wait_matched(writers, a.wait_subscribers):
             print(f"cyclone_peer: no subscriber matched within {a.wait_subscribers} s", file=sys.stderr)
             return 3
@@ -221,7 +245,14 @@ def cmd_publish(a):
             _, val = events.pop(0)
             engage_w.write(R.Bool(data=val))
             if manifest:
-                manifest.write(json.dumps({"topic": a.engage_topic, "t_s": t_s, "data": val}) + "\n")
+                manifest.write(json.dumps({"topic": a.engage_topic, "t_s": t_s, "data": val,
+                                           "send_unix_ns": time.time_ns()}) + "\n")
+        while torques and torques[0][0] <= t_s:
+            _, raw = torques.pop(0)
+            torque_w.write(R.Float64(data=raw))
+            if manifest:
+                manifest.write(json.dumps({"topic": a.torque_topic, "t_s": t_s, "data": raw,
+                                           "send_unix_ns": time.time_ns()}) + "\n")
         now_ns = time.time_ns()
         if pose_w is not None:
             x, y, yaw = poses.at(i, t_s)
@@ -237,7 +268,7 @@ def cmd_publish(a):
         camera_on = a.camera_stop_after is None or t_s < a.camera_stop_after
         if camera_on:
             k = i % len(frames)
-            stale = a.stale_every > 0 and i % a.stale_every == a.stale_every - 1
+            stale = a.stale_every > 0 and i % a.stale_every >= a.stale_every - max(a.stale_run, 1)
             stamp_ns = now_ns - int(a.stale_age_ms * 1e6) if stale else now_ns
             msg = R.CompressedImage(R.Header(R.Time.from_ns(stamp_ns), a.frame_id), "jpeg", frames[k])
             cam_w.write(msg)
@@ -291,12 +322,22 @@ def cmd_subscribe(a):
         readers.append((name, rd))
     out = open(a.out, "w") if a.out != "-" else sys.stdout
     counts = {name: 0 for name, _ in readers}
+    if a.wait_publishers > 0:
+        deadline = time.monotonic() + a.wait_publishers
+        while not all(len(rd.get_matched_publications()) > 0 for _, rd in readers):
+            if _stop or time.monotonic() > deadline:
+                print(f"cyclone_peer: no publisher matched every topic within {a.wait_publishers} s",
+                      file=sys.stderr)
+                return 3
+            time.sleep(0.01)
     say("READY")
     deadline = time.monotonic() + a.duration
     while not _stop and time.monotonic() < deadline:
         ws.wait(duration(milliseconds=50))
         for name, rd in readers:
             for s in rd.take(N=256):
+                if isinstance(s, InvalidSample):
+                    continue  # a dispose / no-writers notification (writer gone), not a message
                 recv = time.time_ns()
                 out.write(json.dumps({"topic": name, "recv_unix_ns": recv, "msg": to_jsonable(s, a.float_repr)}) + "\n")
                 counts[name] += 1
@@ -337,7 +378,12 @@ def main(argv=None):
     pub.add_argument("--engage-topic", default="/e2e_steer/engage")
     pub.add_argument("--engage-at", action="append", help="SECONDS:true|false (repeatable)")
     pub.add_argument("--stale-every", type=int, default=0, help="every Nth frame gets a stale stamp")
+    pub.add_argument("--stale-run", type=int, default=1,
+                     help="the last N frames of every --stale-every block are stale (default 1)")
     pub.add_argument("--stale-age-ms", type=float, default=300.0)
+    pub.add_argument("--torque-topic", default="/pacmod_sim/driver_torque")
+    pub.add_argument("--torque-at", action="append",
+                     help="SECONDS:RAW simulated driver torque (std_msgs/Float64, repeatable)")
     pub.add_argument("--camera-stop-after", type=float, help="stop the camera after S seconds (poses go on)")
     pub.add_argument("--wait-subscribers", type=float, default=0.0,
                      help="wait up to S seconds for every writer to match a reader first")
@@ -349,6 +395,8 @@ def main(argv=None):
     s.add_argument("--duration", type=float, default=30.0)
     s.add_argument("--until", action="append", help="TOPIC=N: stop once N samples of TOPIC arrived")
     s.add_argument("--topic", action="append", help="extra NAME=pkg/msg/Type")
+    s.add_argument("--wait-publishers", type=float, default=0.0,
+                   help="wait up to S seconds for every reader to match a writer before READY")
     s.add_argument("--best-effort", action="store_true", help="extra topics best effort")
     s.add_argument("--no-defaults", action="store_true", help="only the --topic topics")
     s.add_argument("--float-repr", action="store_true",
