@@ -1,0 +1,714 @@
+//! The live node end to end (issue 4, "Must show"): `e2e-steer run
+//! --sim-pacmod` (the built binary, the sim parameters of
+//! `launch-configs/sim.yaml`) against Eclipse Cyclone DDS peers
+//! (`tools/cyclone_peer.py`, PyPI `cyclonedds`):
+//!
+//! - a publisher sends real `sensor_msgs/CompressedImage` JPEG frames
+//!   (`tests/data/frames/*.jpg`) and `geometry_msgs/PoseStamped` poses at
+//!   30 Hz, bursts of frames with stale stamps, two engage requests, one
+//!   simulated driver torque on `/pacmod_sim/driver_torque`, and then stops
+//!   the camera (poses go on);
+//! - a subscriber records `/e2e_steer/steering_cmd`, `/diagnostics` and
+//!   `/e2e_steer/interventions`.
+//!
+//! Checked: commands follow the frames (every command carries the stamp of a
+//! fresh frame that was sent, none a stale one, at most one per frame, in
+//! order, the same image gives the same model angle, a plausible count for
+//! the inference rate), stale frames are dropped and counted (diagnostics
+//! `dropped_stale` against the bursts sent, and the slot's accounting adds
+//! up), stopping the camera disengages within the configured camera timeout
+//! (the node's log, `/diagnostics`, and `steering_cmd` stops), and the torque
+//! gives exactly one `/e2e_steer/interventions` message and one line in the
+//! intervention log, with the pose that was sent.
+//!
+//! Timing: a loaded 2-core CI machine runs this on a debug build, so the
+//! assertions are on causality and counts with margins; the measured delays
+//! are printed.
+//!
+//! DDS: like `tests/ros_interop.rs` the test is `#[ignore]`d for a plain
+//! `cargo test` and run by `scripts/node-e2e.sh` inside a network namespace
+//! that has only `lo`; outside one it fails before starting anything. Without
+//! Python (`E2E_STEER_PYTHON`) it fails too.
+
+use serde_json::Value;
+use std::collections::{BTreeMap, HashMap, HashSet};
+use std::io::{BufRead, BufReader, Read};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Publisher timeline, seconds after its first frame.
+const RATE_HZ: f64 = 30.0;
+const ENGAGE_1_S: f64 = 1.5;
+const TORQUE_S: f64 = 3.0;
+const TORQUE_RAW: f64 = 4.0;
+const ENGAGE_2_S: f64 = 5.0;
+const CAMERA_STOP_S: f64 = 7.5;
+const DURATION_S: f64 = 9.5;
+/// Every STALE_EVERY frames, the last STALE_RUN are stamped STALE_AGE_MS in
+/// the past (a 100 ms burst: longer than an inference period at 12 Hz, so
+/// the inference loop must meet at least one; shorter than the setpoint and
+/// stall timeouts, so it does not disengage).
+const STALE_EVERY: usize = 30;
+const STALE_RUN: usize = 3;
+const STALE_AGE_MS: f64 = 500.0;
+/// Pose speed of the publisher's straight line (its default), m/s.
+const POSE_SPEED_M_S: f64 = 8.0;
+const DOMAIN: &str = "23";
+const FRAMES: [&str; 3] = ["straight.jpg", "left_curve.jpg", "right_curve.jpg"];
+const MS: i64 = 1_000_000;
+
+/// Panics unless this process is in a network namespace whose only
+/// interface is `lo`.
+fn require_loopback_only_netns() {
+    let mut ifaces: Vec<String> = std::fs::read_dir("/sys/class/net")
+        .expect("read /sys/class/net")
+        .map(|e| e.expect("dir entry").file_name().to_string_lossy().into_owned())
+        .collect();
+    ifaces.sort();
+    assert_eq!(
+        ifaces,
+        vec!["lo".to_string()],
+        "node_e2e starts DDS and must run in a network namespace with only `lo` \
+         (found {ifaces:?}); run it with scripts/node-e2e.sh"
+    );
+}
+
+#[test]
+fn node_e2e_refuses_to_run_on_a_host_network() {
+    // The guard itself: on a machine with more than `lo` it must panic.
+    let ifaces = std::fs::read_dir("/sys/class/net")
+        .map(|d| d.count())
+        .unwrap_or(0);
+    if ifaces > 1 {
+        assert!(std::panic::catch_unwind(require_loopback_only_netns).is_err());
+    } else {
+        require_loopback_only_netns();
+    }
+}
+
+fn python() -> PathBuf {
+    let p = std::env::var_os("E2E_STEER_PYTHON").expect(
+        "E2E_STEER_PYTHON is not set: it must name a Python with cyclonedds (tools/requirements.txt), \
+         e.g. E2E_STEER_PYTHON=.venv/bin/python",
+    );
+    let p = PathBuf::from(p);
+    assert!(p.exists(), "E2E_STEER_PYTHON={} does not exist", p.display());
+    p
+}
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A child process, killed on drop (a failing assertion never leaves it).
+struct Proc {
+    child: Child,
+    name: &'static str,
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+impl Proc {
+    fn peer(name: &'static str, args: &[String], stderr: &Path) -> Proc {
+        let child = Command::new(python())
+            .arg(repo().join("tools/cyclone_peer.py"))
+            .args(args)
+            .env("ROS_DOMAIN_ID", DOMAIN)
+            .env(
+                "CYCLONEDDS_URI",
+                format!("file://{}", repo().join("tools/cyclonedds-lo.xml").display()),
+            )
+            .stdout(Stdio::piped())
+            .stderr(std::fs::File::create(stderr).expect("peer stderr file"))
+            .spawn()
+            .expect("start tools/cyclone_peer.py");
+        Proc { child, name }
+    }
+
+    /// Reads stdout until `READY`; returns the remaining reader.
+    fn wait_ready(&mut self) -> BufReader<std::process::ChildStdout> {
+        let mut out = BufReader::new(self.child.stdout.take().expect("stdout"));
+        let mut line = String::new();
+        loop {
+            line.clear();
+            let n = out.read_line(&mut line).expect("read peer stdout");
+            assert!(n > 0, "{} exited before READY", self.name);
+            if line.trim() == "READY" {
+                return out;
+            }
+        }
+    }
+
+    fn terminate(&self) {
+        let pid = i32::try_from(self.child.id()).expect("pid");
+        // SAFETY: kill(2) on our own child's pid, no memory involved.
+        let rc = unsafe { libc::kill(pid, libc::SIGTERM) };
+        assert_eq!(rc, 0, "SIGTERM to {}", self.name);
+    }
+
+    fn wait_exit(&mut self, timeout: Duration) -> i32 {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(st) = self.child.try_wait().expect("wait") {
+                return st.code().unwrap_or(-1);
+            }
+            assert!(Instant::now() < deadline, "{} did not finish in {timeout:?}", self.name);
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+fn read_jsonl(path: &Path) -> Vec<Value> {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    text.lines()
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{}: {e}: {l}", path.display())))
+        .collect()
+}
+
+fn stamp_ns(header: &Value) -> i64 {
+    header["stamp"]["sec"].as_i64().expect("sec") * 1_000_000_000
+        + header["stamp"]["nanosec"].as_i64().expect("nanosec")
+}
+
+fn i64_of(v: &Value) -> i64 {
+    v.as_i64().unwrap_or_else(|| panic!("not an integer: {v}"))
+}
+
+fn f64_of(v: &Value) -> f64 {
+    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
+}
+
+/// Writes the test's parameters: `launch-configs/sim.yaml` with the model
+/// path made absolute and the intervention log in `dir`.
+fn params_file(dir: &Path) -> (PathBuf, PathBuf) {
+    let sim = repo().join("launch-configs/sim.yaml");
+    let text = std::fs::read_to_string(&sim).expect("launch-configs/sim.yaml");
+    let mut doc: serde_yaml_ng::Value = serde_yaml_ng::from_str(&text).expect("sim.yaml is YAML");
+    let p = &mut doc["e2e_steer"]["ros__parameters"];
+    let model = p["model"]["path"].as_str().expect("sim.yaml: model.path").to_string();
+    let model = repo().join("launch-configs").join(model);
+    assert!(model.exists(), "model {} missing", model.display());
+    p["model"]["path"] = serde_yaml_ng::Value::String(model.display().to_string());
+    let log = dir.join("interventions.jsonl");
+    p["io"]["intervention_log"] = serde_yaml_ng::Value::String(log.display().to_string());
+    let out = dir.join("params.yaml");
+    std::fs::write(&out, serde_yaml_ng::to_string(&doc).expect("YAML")).expect("write params");
+    (out, log)
+}
+
+/// Days since 1970-01-01 of a proleptic Gregorian date (H. Hinnant).
+fn days_from_civil(y: i64, m: i64, d: i64) -> i64 {
+    let y = if m <= 2 { y - 1 } else { y };
+    let era = y.div_euclid(400);
+    let yoe = y - era * 400;
+    let mp = (m + 9) % 12;
+    let doy = (153 * mp + 2) / 5 + d - 1;
+    let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+    era * 146_097 + doe - 719_468
+}
+
+/// Unix ns of a tracing timestamp `2026-12-14T22:31:13.195203Z`.
+fn parse_log_time(ts: &str) -> Option<i64> {
+    let ts = ts.strip_suffix('Z')?;
+    let (date, time) = ts.split_once('T')?;
+    let mut d = date.split('-').map(|v| v.parse::<i64>());
+    let (y, mo, da) = (d.next()?.ok()?, d.next()?.ok()?, d.next()?.ok()?);
+    let (hms, frac) = time.split_once('.').unwrap_or((time, "0"));
+    let mut t = hms.split(':').map(|v| v.parse::<i64>());
+    let (h, mi, s) = (t.next()?.ok()?, t.next()?.ok()?, t.next()?.ok()?);
+    let frac_ns = format!("{frac:0<9}")[..9].parse::<i64>().ok()?;
+    let secs = days_from_civil(y, mo, da) * 86_400 + h * 3600 + mi * 60 + s;
+    Some(secs * 1_000_000_000 + frac_ns)
+}
+
+/// The node's stderr log without ANSI colours, as (unix ns, line).
+fn log_lines(path: &Path) -> Vec<(i64, String)> {
+    let raw = std::fs::read_to_string(path).expect("node log");
+    let mut out = Vec::new();
+    for line in raw.lines() {
+        let mut clean = String::with_capacity(line.len());
+        let mut chars = line.chars();
+        while let Some(c) = chars.next() {
+            if c == '\u{1b}' {
+                for c2 in chars.by_ref() {
+                    if c2.is_ascii_alphabetic() {
+                        break;
+                    }
+                }
+            } else {
+                clean.push(c);
+            }
+        }
+        if let Some(t) = clean.split_whitespace().next().and_then(parse_log_time) {
+            out.push((t, clean));
+        }
+    }
+    out
+}
+
+fn tail(path: &Path, n: usize) -> String {
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    let lines: Vec<&str> = text.lines().collect();
+    lines[lines.len().saturating_sub(n)..].join("\n")
+}
+
+/// With NODE_E2E_KEEP set, copies the run's files (params, node log,
+/// manifests, recordings) to that directory when the test ends, passed or not.
+struct Keep(PathBuf);
+
+impl Drop for Keep {
+    fn drop(&mut self) {
+        let Some(to) = std::env::var_os("NODE_E2E_KEEP") else {
+            return;
+        };
+        let to = PathBuf::from(to);
+        let _ = std::fs::create_dir_all(&to);
+        if let Ok(entries) = std::fs::read_dir(&self.0) {
+            for e in entries.flatten() {
+                let _ = std::fs::copy(e.path(), to.join(e.file_name()));
+            }
+        }
+        eprintln!("node_e2e: files kept in {}", to.display());
+    }
+}
+
+struct Frame {
+    stamp_ns: i64,
+    send_ns: i64,
+    stale: bool,
+    k: usize,
+    i: usize,
+}
+
+struct Cmd {
+    stamp_ns: i64,
+    recv_ns: i64,
+    seq: i64,
+    engaged: bool,
+    model_angle_rad: f64,
+}
+
+struct Diag {
+    stamp_ns: i64,
+    v: HashMap<String, String>,
+}
+
+impl Diag {
+    fn n(&self, key: &str) -> i64 {
+        self.v
+            .get(key)
+            .unwrap_or_else(|| panic!("diagnostics without {key}"))
+            .parse()
+            .unwrap_or_else(|e| panic!("diagnostics {key}: {e}"))
+    }
+    fn state(&self) -> &str {
+        self.v.get("engagement_state").expect("engagement_state")
+    }
+}
+
+#[test]
+#[ignore = "starts DDS: run in a loopback-only netns via scripts/node-e2e.sh"]
+fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one_intervention() {
+    require_loopback_only_netns();
+    let t_start = Instant::now();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    let _keep = Keep(dir.path().to_path_buf());
+    let (params_path, ilog) = params_file(d);
+    let params = e2e_steer::config::Params::from_file(&params_path).expect("params file valid");
+    let camera_timeout_ns = params.node.camera_timeout_ns() as i64;
+    let max_age_ns = params.node.max_frame_age_ns() as i64;
+    let infer_hz = params.node.inference_rate_hz;
+    assert!(
+        (STALE_AGE_MS * 1e6) as i64 > 2 * max_age_ns,
+        "stale frames must be clearly older than node.max_frame_age_ms"
+    );
+
+    // The node.
+    let node_log = d.join("node.log");
+    let node_child = Command::new(env!("CARGO_BIN_EXE_e2e-steer"))
+        .args(["run", "--params"])
+        .arg(&params_path)
+        .arg("--sim-pacmod")
+        .env("ROS_DOMAIN_ID", DOMAIN)
+        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        .env("NO_COLOR", "1")
+        .env_remove("E2E_STEER_LOG")
+        .stdout(Stdio::piped())
+        .stderr(std::fs::File::create(&node_log).expect("node log file"))
+        .spawn()
+        .expect("start e2e-steer run");
+    let mut node = Proc { child: node_child, name: "e2e-steer run" };
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while !std::fs::read_to_string(&node_log).unwrap_or_default().contains("e2e_steer running") {
+        if let Some(st) = node.child.try_wait().expect("wait node") {
+            panic!("e2e-steer run exited ({st}) before running:\n{}", tail(&node_log, 30));
+        }
+        assert!(Instant::now() < deadline, "node not running after 60 s:\n{}", tail(&node_log, 30));
+        std::thread::sleep(Duration::from_millis(50));
+    }
+
+    // The subscriber: READY once every reader matched the node's writers.
+    let got = d.join("got.jsonl");
+    let mut sub = Proc::peer(
+        "cyclone_peer subscribe",
+        &[
+            "subscribe".into(),
+            "--out".into(),
+            got.display().to_string(),
+            "--duration".into(),
+            "300".into(),
+            "--wait-publishers".into(),
+            "60".into(),
+        ],
+        &d.join("sub.err"),
+    );
+    let _sub_out = sub.wait_ready();
+
+    // The publisher: starts once the node's readers matched its writers.
+    let sent_path = d.join("sent.jsonl");
+    let images: Vec<String> = FRAMES
+        .iter()
+        .map(|f| repo().join("tests/data/frames").join(f).display().to_string())
+        .collect();
+    let mut pub_args: Vec<String> = vec!["publish".into(), "--images".into()];
+    pub_args.extend(images);
+    for a in [
+        "--rate".to_string(),
+        RATE_HZ.to_string(),
+        "--duration".into(),
+        DURATION_S.to_string(),
+        "--engage-at".into(),
+        format!("{ENGAGE_1_S}:true"),
+        "--engage-at".into(),
+        format!("{ENGAGE_2_S}:true"),
+        "--torque-at".into(),
+        format!("{TORQUE_S}:{TORQUE_RAW}"),
+        "--stale-every".into(),
+        STALE_EVERY.to_string(),
+        "--stale-run".into(),
+        STALE_RUN.to_string(),
+        "--stale-age-ms".into(),
+        STALE_AGE_MS.to_string(),
+        "--camera-stop-after".into(),
+        CAMERA_STOP_S.to_string(),
+        "--pose-speed".into(),
+        POSE_SPEED_M_S.to_string(),
+        "--wait-subscribers".into(),
+        "60".into(),
+        "--manifest".into(),
+        sent_path.display().to_string(),
+    ] {
+        pub_args.push(a);
+    }
+    let mut publ = Proc::peer("cyclone_peer publish", &pub_args, &d.join("pub.err"));
+    let mut pub_out = publ.wait_ready();
+    let rc = publ.wait_exit(Duration::from_secs(DURATION_S as u64 + 60));
+    assert_eq!(rc, 0, "publisher failed:\n{}", tail(&d.join("pub.err"), 20));
+    let mut summary = String::new();
+    pub_out.read_line(&mut summary).expect("publisher summary");
+    let summary: Value = serde_json::from_str(summary.trim()).expect("publisher summary JSON");
+
+    // Sent: frames, poses, engage and torque times.
+    let sent = read_jsonl(&sent_path);
+    let cam_topic = params.io.camera_topic.as_str();
+    let frames: Vec<Frame> = sent
+        .iter()
+        .filter(|s| s["topic"] == cam_topic)
+        .map(|s| Frame {
+            stamp_ns: i64_of(&s["stamp_ns"]),
+            send_ns: i64_of(&s["send_unix_ns"]),
+            stale: s["stale"].as_bool().expect("stale"),
+            k: i64_of(&s["k"]) as usize,
+            i: i64_of(&s["i"]) as usize,
+        })
+        .collect();
+    let poses: Vec<(i64, f64)> = sent
+        .iter()
+        .filter(|s| s["topic"] == params.io.pose_topic.as_str())
+        .map(|s| (i64_of(&s["stamp_ns"]), f64_of(&s["x"])))
+        .collect();
+    let send_of = |topic: &str, nth: usize| -> i64 {
+        let v: Vec<i64> = sent
+            .iter()
+            .filter(|s| s["topic"] == topic)
+            .map(|s| i64_of(&s["send_unix_ns"]))
+            .collect();
+        *v.get(nth).unwrap_or_else(|| panic!("manifest: no {topic} #{nth}"))
+    };
+    let engage_1_ns = send_of(params.io.engage_topic.as_str(), 0);
+    let engage_2_ns = send_of(params.io.engage_topic.as_str(), 1);
+    let torque_ns = send_of("/pacmod_sim/driver_torque", 0);
+    let stale_sent = frames.iter().filter(|f| f.stale).count();
+    let bursts: HashSet<usize> = frames.iter().filter(|f| f.stale).map(|f| f.i / STALE_EVERY).collect();
+    assert_eq!(i64_of(&summary["frames_sent"]) as usize, frames.len());
+    assert_eq!(i64_of(&summary["stale_sent"]) as usize, stale_sent);
+    assert!(!frames.last().expect("frames sent").stale, "the camera must stop on fresh frames");
+    let first_send = frames[0].send_ns;
+    let last_send = frames.last().expect("frames").send_ns;
+    let fresh: HashMap<i64, &Frame> = frames.iter().filter(|f| !f.stale).map(|f| (f.stamp_ns, f)).collect();
+    let stale_stamps: HashSet<i64> = frames.iter().filter(|f| f.stale).map(|f| f.stamp_ns).collect();
+
+    // Let diagnostics after the camera stop arrive, then stop the node
+    // (SIGTERM: orderly shutdown, report on stdout) and the subscriber.
+    let diag_after = last_send + camera_timeout_ns + 1_500 * MS;
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        let n = std::fs::read_to_string(&got)
+            .unwrap_or_default()
+            .lines()
+            .filter_map(|l| serde_json::from_str::<Value>(l).ok())
+            .filter(|v| v["topic"] == "/diagnostics" && stamp_ns(&v["msg"]["header"]) > diag_after)
+            .count();
+        if n >= 1 {
+            break;
+        }
+        assert!(Instant::now() < deadline, "no /diagnostics 1.5 s after the camera stop");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    node.terminate();
+    let rc = node.wait_exit(Duration::from_secs(30));
+    assert_eq!(rc, 0, "e2e-steer run exit status:\n{}", tail(&node_log, 30));
+    let mut report = String::new();
+    node.child
+        .stdout
+        .take()
+        .expect("node stdout")
+        .read_to_string(&mut report)
+        .expect("read the run report");
+    let report: Value = serde_json::from_str(report.trim())
+        .unwrap_or_else(|e| panic!("run report {report:?}: {e}"));
+    std::thread::sleep(Duration::from_millis(300));
+    sub.terminate();
+    assert_eq!(sub.wait_exit(Duration::from_secs(20)), 0, "subscriber failed");
+    let got = read_jsonl(&got);
+    let logs = log_lines(&node_log);
+
+    // ---------------------------------------------------------- commands
+    let cmds: Vec<Cmd> = got
+        .iter()
+        .filter(|g| g["topic"] == "/e2e_steer/steering_cmd")
+        .map(|g| Cmd {
+            stamp_ns: stamp_ns(&g["msg"]["header"]),
+            recv_ns: i64_of(&g["recv_unix_ns"]),
+            seq: i64_of(&g["msg"]["sequence"]),
+            engaged: g["msg"]["engaged"].as_bool().expect("engaged"),
+            model_angle_rad: f64_of(&g["msg"]["model_angle_rad"]),
+        })
+        .collect();
+    assert!(!cmds.is_empty(), "no /e2e_steer/steering_cmd received");
+    for (n, c) in cmds.iter().enumerate() {
+        assert_eq!(c.seq, n as i64 + 1, "steering_cmd sequence: every command received, in order");
+        assert!(!stale_stamps.contains(&c.stamp_ns), "command #{} steered on a stale frame", c.seq);
+        let f = fresh
+            .get(&c.stamp_ns)
+            .unwrap_or_else(|| panic!("command #{} stamp {} is no frame that was sent", c.seq, c.stamp_ns));
+        assert!(c.recv_ns > f.send_ns, "command #{} received before its frame was sent", c.seq);
+    }
+    for w in cmds.windows(2) {
+        assert!(w[1].stamp_ns > w[0].stamp_ns, "commands follow newer frames, one per frame at most");
+    }
+    let mut angle_of: BTreeMap<usize, f64> = BTreeMap::new();
+    for c in &cmds {
+        let k = fresh[&c.stamp_ns].k;
+        let a = *angle_of.entry(k).or_insert(c.model_angle_rad);
+        assert!(
+            (a - c.model_angle_rad).abs() <= 1e-9,
+            "image {} gave model angles {a} and {}",
+            FRAMES[k],
+            c.model_angle_rad
+        );
+    }
+    let distinct: HashSet<u64> = angle_of.values().map(|a| a.to_bits()).collect();
+    assert!(distinct.len() >= 2, "the model angle does not depend on the image: {angle_of:?}");
+    let span_s = (last_send - first_send) as f64 * 1e-9;
+    let expected = span_s * infer_hz;
+    let n_cmds = cmds.len() as f64;
+    assert!(
+        n_cmds <= expected + 3.0,
+        "{n_cmds} commands in {span_s:.2} s of camera: more than {infer_hz} Hz"
+    );
+    assert!(
+        n_cmds >= 0.4 * expected,
+        "{n_cmds} commands in {span_s:.2} s of camera: far below {infer_hz} Hz"
+    );
+    let last_cmd = cmds.last().expect("commands");
+    assert!(
+        last_cmd.stamp_ns >= last_send - 500 * MS,
+        "commands stopped before the camera did (last command's frame {:.3} s before the last frame)",
+        (last_send - last_cmd.stamp_ns) as f64 * 1e-9
+    );
+    assert!(
+        cmds.iter().all(|c| c.recv_ns <= last_send + 1_000 * MS),
+        "steering_cmd went on more than 1 s after the camera stopped"
+    );
+    assert_eq!(i64_of(&report["commands_published"]), cmds.len() as i64, "run report vs received");
+
+    // ------------------------------------------------------- diagnostics
+    let diags: Vec<Diag> = got
+        .iter()
+        .filter(|g| g["topic"] == "/diagnostics")
+        .map(|g| {
+            let st = &g["msg"]["status"][0];
+            let v = st["values"]
+                .as_array()
+                .expect("values")
+                .iter()
+                .map(|kv| {
+                    (
+                        kv["key"].as_str().expect("key").to_string(),
+                        kv["value"].as_str().expect("value").to_string(),
+                    )
+                })
+                .collect();
+            Diag { stamp_ns: stamp_ns(&g["msg"]["header"]), v }
+        })
+        .collect();
+    assert!(diags.len() >= 5, "only {} /diagnostics received", diags.len());
+    let last = diags.last().expect("diagnostics");
+    for w in diags.windows(2) {
+        assert!(w[1].n("dropped_stale") >= w[0].n("dropped_stale"), "dropped_stale is a counter");
+    }
+    let received = last.n("frames_received");
+    let dropped_stale = last.n("dropped_stale");
+    let estimates = last.n("estimates");
+    assert!(
+        received <= frames.len() as i64 && received as f64 >= 0.9 * frames.len() as f64,
+        "node received {received} of {} frames",
+        frames.len()
+    );
+    assert_eq!(last.n("decode_errors"), 0);
+    assert_eq!(last.n("inference_errors"), 0);
+    assert_eq!(estimates, cmds.len() as i64, "every estimate became one steering_cmd");
+    assert_eq!(
+        received,
+        last.n("dropped_not_newest") + dropped_stale + estimates,
+        "every received frame was steered on, dropped as stale or overwritten by a newer one"
+    );
+    assert!(dropped_stale > 0, "no stale frame was dropped");
+    assert!(
+        dropped_stale as f64 >= bursts.len() as f64 / 2.0,
+        "dropped_stale {dropped_stale} for {} stale bursts of {STALE_RUN} frames",
+        bursts.len()
+    );
+    assert!(
+        dropped_stale <= stale_sent as i64 + received / 10,
+        "dropped_stale {dropped_stale}: far more than the {stale_sent} stale frames sent"
+    );
+
+    // ------------------------------------------------------ camera stop
+    let transition = |from: &str, to: &str| -> Vec<(i64, String)> {
+        logs.iter()
+            .filter(|(_, l)| {
+                l.contains("e2e_steer::live::outputs")
+                    && l.contains("engagement transition")
+                    && l.contains(&format!("from={from} "))
+                    && l.contains(&format!("to={to} "))
+            })
+            .cloned()
+            .collect()
+    };
+    let stops: Vec<(i64, String)> = transition("Engaged", "Disengaged")
+        .into_iter()
+        .filter(|(t, _)| *t > engage_2_ns)
+        .collect();
+    assert_eq!(stops.len(), 1, "one disengagement after the camera stop: {stops:?}");
+    let (t_stop, line) = &stops[0];
+    assert!(line.contains("cause=Requested(CameraTimeout)"), "disengage cause: {line}");
+    assert!(
+        logs.iter().any(|(t, l)| l.contains("node core disengages cause=CameraTimeout")
+            && (*t - t_stop).abs() < 100 * MS),
+        "the node's watchdog logs the camera timeout"
+    );
+    let delay = t_stop - last_send;
+    println!(
+        "camera stop -> disengaged: {:.1} ms after the last frame was sent (camera_timeout {} ms)",
+        delay as f64 / 1e6,
+        camera_timeout_ns / MS
+    );
+    assert!(
+        delay >= camera_timeout_ns - 2 * MS,
+        "disengaged {:.1} ms after the last frame: before the camera timeout",
+        delay as f64 / 1e6
+    );
+    assert!(
+        delay <= camera_timeout_ns + 500 * MS,
+        "disengaged {:.1} ms after the last frame: camera timeout {} ms (+500 ms margin)",
+        delay as f64 / 1e6,
+        camera_timeout_ns / MS
+    );
+    assert!(
+        diags.iter().any(|g| g.stamp_ns > engage_2_ns + 500 * MS
+            && g.stamp_ns < last_send
+            && g.state() == "engaged"),
+        "/diagnostics never showed engaged before the camera stop"
+    );
+    let after: Vec<&Diag> = diags.iter().filter(|g| g.stamp_ns > t_stop + 50 * MS).collect();
+    assert!(!after.is_empty(), "no /diagnostics after the disengagement");
+    assert!(
+        after.iter().all(|g| g.state() != "engaged"),
+        "/diagnostics shows engaged after the camera stopped"
+    );
+    assert_eq!(last.n("watchdog_trips"), 1, "one watchdog trip (the camera stop)");
+
+    // ----------------------------------------------------- intervention
+    let ints: Vec<&Value> = got.iter().filter(|g| g["topic"] == "/e2e_steer/interventions").collect();
+    assert_eq!(ints.len(), 1, "one /e2e_steer/interventions message for one torque: {ints:?}");
+    let im = &ints[0]["msg"];
+    let t_int = stamp_ns(&im["header"]);
+    assert_eq!(i64_of(&im["cause"]), 1, "cause CAUSE_STEERING: {im}");
+    assert_eq!(f64_of(&im["raw_torque"]), TORQUE_RAW);
+    assert!(
+        t_int > torque_ns && t_int < torque_ns + 1_000 * MS,
+        "intervention {:.1} ms after the torque was sent",
+        (t_int - torque_ns) as f64 / 1e6
+    );
+    println!("torque sent -> intervention: {:.1} ms", (t_int - torque_ns) as f64 / 1e6);
+    let x_m = f64_of(&im["x_m"]);
+    assert!(
+        poses.iter().any(|(st, x)| *st >= torque_ns - 500 * MS && *st <= t_int && *x == x_m),
+        "intervention x_m {x_m} is none of the poses sent in the 0.5 s before it"
+    );
+    let lines = read_jsonl(&ilog);
+    assert_eq!(lines.len(), 1, "one line in the intervention log: {lines:?}");
+    let rec = &lines[0];
+    assert_eq!(f64_of(&rec["raw_torque"]), TORQUE_RAW);
+    assert_eq!(f64_of(&rec["commanded_angle_rad"]), f64_of(&im["commanded_angle_rad"]));
+    assert_eq!(f64_of(&rec["position_x_m"]), x_m);
+    assert_eq!(i64_of(&report["interventions"]), 1);
+    assert_eq!(last.n("interventions"), 1);
+    let overrides = transition("Engaged", "Overridden");
+    assert_eq!(overrides.len(), 1, "one override: {overrides:?}");
+    assert!(overrides[0].0 > torque_ns && overrides[0].0 < engage_2_ns);
+    // Engaged flags of the commands around the takeover.
+    let engaged_in = |a: i64, b: i64| cmds.iter().filter(move |c| c.stamp_ns > a && c.stamp_ns < b);
+    assert!(
+        engaged_in(engage_1_ns + 500 * MS, torque_ns).any(|c| c.engaged),
+        "no engaged command after the first engage"
+    );
+    assert!(
+        engaged_in(t_int + 100 * MS, engage_2_ns).all(|c| !c.engaged),
+        "commands claim engaged between the takeover and the second engage"
+    );
+    assert!(
+        engaged_in(engage_2_ns + 500 * MS, last_send).any(|c| c.engaged),
+        "no engaged command after the second engage"
+    );
+
+    println!(
+        "node_e2e: {} frames ({stale_sent} stale in {} bursts), {} commands, dropped_stale {dropped_stale}, \
+         {} diagnostics, {:.1} s",
+        frames.len(),
+        bursts.len(),
+        cmds.len(),
+        diags.len(),
+        t_start.elapsed().as_secs_f64()
+    );
+}
