@@ -6,8 +6,9 @@
 #   iproute2             network namespaces for every DDS test (loopback only)
 #   systemd              systemd-analyze verify of the unit file
 #   fonts-dejavu-core    text in the replay report's plots
+#   xz-utils, util-linux the VM runner (kernel unpacking, flock)
 set -euo pipefail
-pkgs=(cmake nasm qemu-system-x86 busybox-static iproute2 systemd fonts-dejavu-core)
+pkgs=(cmake nasm qemu-system-x86 busybox-static iproute2 systemd fonts-dejavu-core xz-utils util-linux)
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -17,6 +17,19 @@ step "python venv"
 scripts/setup-venv.sh "$root/.venv"
 export E2E_STEER_PYTHON="$root/.venv/bin/python"
 
-step "cargo test"
+step "models are reproducible (tools/export_models.py --check)"
+"$E2E_STEER_PYTHON" tools/export_models.py --check
+
+step "cargo test (unit + integration: onnxruntime, OpenCV, cantools, rosbags)"
 cargo test --locked
+
+step "systemd unit (systemd-analyze verify)"
+scripts/verify-systemd.sh
+
+step "SocketCAN tests inside a qemu VM with vcan"
+scripts/vm-tests.sh
+
+step "ROS 2 interop with Cyclone DDS (loopback-only network namespace)"
+scripts/ros-interop.sh
+
 step "done"
