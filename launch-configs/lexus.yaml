@@ -1,8 +1,9 @@
 # e2e-steer on the Lexus RX 450h (PACMod 3, DBC 3.4).
 #   e2e-steer run --params launch-configs/lexus.yaml
-# Installed by systemd/README.md as /etc/e2e-steer/lexus.yaml (with the
-# models beside it in /etc/e2e-steer/models: relative paths resolve against
-# this file's folder). Every key and its range: docs/parameters.md;
+# Relative paths (model.path, speed.trajectory_file) resolve against this
+# file's folder; systemd/README.md installs it as /etc/e2e-steer/lexus.yaml
+# with absolute paths to the installed model and trajectory. Every key and
+# its range: docs/parameters.md;
 # `e2e-steer params check FILE` validates a file and prints what it resolves to.
 e2e_steer:
   ros__parameters:
