@@ -5,7 +5,7 @@
   `e2e_steer: ros__parameters:` format.
 
     ros2 launch launch-configs/e2e_steer.launch.xml
-    ros2 launch launch-configs/e2e_steer.launch.xml params_file:=launch-configs/hil.yaml
+    ros2 launch launch-configs/e2e_steer.launch.xml params_file:=$PWD/launch-configs/sim.yaml
     ros2 launch launch-configs/e2e_steer.launch.xml bin:=$PWD/target/release/e2e-steer log:=e2e_steer=debug
 
   ROS_DOMAIN_ID / ROS_AUTOMATIC_DISCOVERY_RANGE are taken from the environment
