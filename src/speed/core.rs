@@ -5,8 +5,9 @@
 //! values ([`SpeedCore::on_speed_report`]) as they arrive and calls
 //! [`SpeedCore::tick`] on each 30 Hz command slot with whether the PACMod
 //! layer is engaged; the returned pedal ratios go into ACCEL_CMD / BRAKE_CMD
-//! and a returned disengage cause goes to the engagement state machine
-//! (which decides how the brake is applied on disengage).
+//! and a returned disengage cause goes to the engagement state machine. On
+//! disengage ACCEL_CMD / BRAKE_CMD go out with ENABLE=0 and pedal 0: the
+//! PACMod releases the pedals to the driver (it does not hold the brake).
 
 use super::controller::{LongitudinalController, PedalCommand};
 use super::lookup::{DirectionalLookup, LookupError, LookupMatch};
