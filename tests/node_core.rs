@@ -1,0 +1,264 @@
+//! The node core's control half (ControlCore) against the simulated PACMod
+//! in simulated time, through the same Endpoint calls the live node's
+//! driver loop and replay make: engagement, steering that follows the
+//! estimates, and the watchdogs (camera silence, inference stall, bad
+//! angles) dropping ENABLE on the next command.
+
+use e2e_steer::can::driver::Endpoint;
+use e2e_steer::can::{CanFrame, TimedFrame};
+use e2e_steer::node::{
+    ControlCore, ControlCoreParams, ControlInput, Estimate, NodeDisengageCause, NodeOutput,
+};
+use e2e_steer::pacmod::{Codec, DbcVersion, EngagementState, Message, PacmodSim, SimParams};
+
+const MS: u64 = 1_000_000;
+const STEP_NS: u64 = 500_000;
+
+struct Bench {
+    core: ControlCore,
+    sim: PacmodSim,
+    codec: Codec,
+    t: u64,
+    /// (time, enable, position) of every STEERING_CMD
+    steering: Vec<(u64, bool, f64)>,
+    outputs: Vec<NodeOutput>,
+    seq: u64,
+}
+
+impl Bench {
+    fn new() -> Self {
+        let params = ControlCoreParams::default();
+        Self {
+            core: ControlCore::new(&params, None, 0),
+            sim: PacmodSim::new(SimParams::default(), 0),
+            codec: Codec::new(DbcVersion::V3_4),
+            t: 0,
+            steering: Vec::new(),
+            outputs: Vec::new(),
+            seq: 0,
+        }
+    }
+
+    /// Advances simulated time, exchanging frames both ways.
+    fn run_for(&mut self, dur_ns: u64, mut each_step: impl FnMut(&mut Self)) {
+        let end = self.t + dur_ns;
+        while self.t < end {
+            self.t += STEP_NS;
+            let now = self.t;
+            each_step(self);
+            if self.core.next_deadline().is_some_and(|d| d <= now) {
+                self.core.handle_timeout(now);
+            }
+            while let Some(f) = self.core.poll_transmit(now) {
+                self.record(&f, now);
+                self.sim.handle_frame(&f, now);
+            }
+            while let Some(f) = self.sim.poll_transmit(now) {
+                self.core.handle_frame(
+                    &TimedFrame {
+                        t_ns: now,
+                        frame: f,
+                    },
+                    now,
+                );
+            }
+            while let Some(o) = self.core.poll_output() {
+                self.outputs.push(o);
+            }
+        }
+    }
+
+    fn record(&mut self, f: &CanFrame, now: u64) {
+        if let Ok(Message::SteeringCmd(c)) = self.codec.decode(f) {
+            self.steering.push((now, c.flags.enable, c.position_rad));
+        }
+    }
+
+    fn estimate(&mut self, angle_rad: f64) {
+        self.seq += 1;
+        let now = self.t;
+        let e = Estimate {
+            frame_seq: self.seq,
+            frame_stamp_ns: now.saturating_sub(20 * MS),
+            frame_recv_ns: now.saturating_sub(15 * MS),
+            preprocessed_ns: now.saturating_sub(5 * MS),
+            inferred_ns: now.saturating_sub(MS),
+            model_angle_rad: angle_rad,
+        };
+        self.core.handle_input(ControlInput::Estimate(e), now);
+    }
+
+    fn frame_seen(&mut self) {
+        let now = self.t;
+        self.core
+            .handle_input(ControlInput::FrameSeen { recv_ns: now }, now);
+    }
+
+    /// Camera at 30 Hz and estimates at 12 Hz of `angle`.
+    fn drive_with(&mut self, dur_ns: u64, angle: f64) {
+        let start = self.t;
+        let (mut next_frame, mut next_est) = (start, start);
+        self.run_for(dur_ns, |b| {
+            if b.t >= next_frame {
+                b.frame_seen();
+                next_frame += 33 * MS;
+            }
+            if b.t >= next_est {
+                b.estimate(angle);
+                next_est += 83 * MS;
+            }
+        });
+    }
+
+    fn engage(&mut self) {
+        let now = self.t;
+        self.core.handle_input(ControlInput::Engage(true), now);
+    }
+
+    fn disengaged_causes(&self) -> Vec<NodeDisengageCause> {
+        self.outputs
+            .iter()
+            .filter_map(|o| match o {
+                NodeOutput::Disengaged { cause, .. } => Some(*cause),
+                _ => None,
+            })
+            .collect()
+    }
+
+    fn first_disabled_cmd_after(&self, t: u64) -> Option<u64> {
+        self.steering
+            .iter()
+            .find(|(ts, en, _)| *ts >= t && !*en)
+            .map(|(ts, _, _)| *ts)
+    }
+}
+
+fn engaged_bench(angle: f64) -> Bench {
+    let mut b = Bench::new();
+    b.drive_with(300 * MS, angle);
+    b.engage();
+    b.drive_with(2000 * MS, angle);
+    assert_eq!(
+        b.core.state(),
+        EngagementState::Engaged,
+        "outputs: {:?}",
+        b.outputs
+    );
+    b
+}
+
+#[test]
+fn engaged_steering_follows_the_estimates_within_the_rate_limit() {
+    let mut b = engaged_bench(0.0);
+    let t0 = b.t;
+    b.drive_with(3000 * MS, 1.0);
+    // STEERING_CMD goes out at least every command period while engaged
+    let cmds: Vec<_> = b.steering.iter().filter(|(t, _, _)| *t >= t0).collect();
+    for w in cmds.windows(2) {
+        assert!(
+            w[1].0 - w[0].0 <= 34 * MS,
+            "gap {} ms",
+            (w[1].0 - w[0].0) / MS
+        );
+    }
+    // slewed towards 1.0 at <= 3 rad/s and then holding it
+    let last = cmds.last().unwrap();
+    assert!(last.1, "enabled");
+    assert!((last.2 - 1.0).abs() < 1e-3, "position {}", last.2);
+    for w in cmds.windows(2) {
+        let dt = (w[1].0 - w[0].0) as f64 * 1e-9;
+        assert!((w[1].2 - w[0].2).abs() <= 3.0 * dt.min(2.0 * 0.033) + 1e-3);
+    }
+    // a fresh setpoint is sent at once, not at the next cycle
+    let e2e = b.core.latency().end_to_end.quantile_ns(0.99).unwrap();
+    assert!(
+        e2e <= 16 * MS,
+        "frame received -> CAN written p99 {} ms",
+        e2e / MS
+    );
+    let n_cmds = b
+        .outputs
+        .iter()
+        .filter(|o| matches!(o, NodeOutput::SteeringCommand(_)))
+        .count();
+    assert!(n_cmds > 50, "{n_cmds}");
+}
+
+#[test]
+fn camera_silence_disengages_with_enable_zero_on_the_next_command() {
+    let mut b = engaged_bench(0.2);
+    let t_stop = b.t;
+    // estimates keep coming (e.g. from an old frame), but no camera frames
+    let mut next_est = b.t;
+    b.run_for(1000 * MS, |b| {
+        if b.t >= next_est {
+            b.estimate(0.2);
+            next_est += 83 * MS;
+        }
+    });
+    assert!(
+        b.disengaged_causes()
+            .contains(&NodeDisengageCause::CameraTimeout),
+        "{:?}",
+        b.outputs
+    );
+    let off = b.first_disabled_cmd_after(t_stop).expect("ENABLE=0 sent");
+    // camera timeout 250 ms + at most one command cycle
+    assert!(
+        off - t_stop <= (250 + 34) * MS,
+        "{} ms",
+        (off - t_stop) / MS
+    );
+    assert_ne!(b.core.state(), EngagementState::Engaged);
+}
+
+#[test]
+fn inference_stall_and_non_finite_angles_disengage() {
+    let mut b = engaged_bench(0.1);
+    let t_stop = b.t;
+    b.run_for(1000 * MS, |b| {
+        if b.t % (33 * MS) < STEP_NS {
+            b.frame_seen();
+        }
+    });
+    let off = b.first_disabled_cmd_after(t_stop).expect("ENABLE=0 sent");
+    assert!(
+        off - t_stop <= (300 + 34) * MS,
+        "{} ms",
+        (off - t_stop) / MS
+    );
+    assert_ne!(b.core.state(), EngagementState::Engaged);
+
+    let mut b = engaged_bench(0.1);
+    let t_nan = b.t;
+    b.estimate(f64::NAN);
+    b.run_for(100 * MS, |_| {});
+    assert!(b
+        .disengaged_causes()
+        .contains(&NodeDisengageCause::NonFiniteAngle));
+    let off = b.first_disabled_cmd_after(t_nan).expect("ENABLE=0 sent");
+    assert!(off - t_nan <= 34 * MS, "{} ms", (off - t_nan) / MS);
+}
+
+#[test]
+fn driver_torque_is_one_intervention_and_never_re_engages_by_itself() {
+    let mut b = engaged_bench(0.3);
+    let now = b.t;
+    b.sim.apply_driver_torque(5.0, 300 * MS, now);
+    b.drive_with(2000 * MS, 0.3);
+    let n = b
+        .outputs
+        .iter()
+        .filter(|o| {
+            matches!(
+                o,
+                NodeOutput::Pacmod(e2e_steer::pacmod::PacmodEvent::Intervention(_))
+            )
+        })
+        .count();
+    assert_eq!(n, 1, "{:?}", b.outputs);
+    assert_ne!(b.core.state(), EngagementState::Engaged);
+    let off = b.first_disabled_cmd_after(now).unwrap();
+    assert!(off - now <= 100 * MS, "{} ms", (off - now) / MS);
+    assert!(b.steering.iter().rev().take(10).all(|(_, en, _)| !en));
+}
