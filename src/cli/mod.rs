@@ -9,14 +9,19 @@ use std::process::ExitCode;
 
 mod can;
 mod pacmod_sim;
-mod trajectory;
 mod synth;
+mod trajectory;
 
 #[derive(Parser, Debug)]
 #[command(name = "e2e-steer", version, about = "End-to-end neural steering over PACMod 3", long_about = None)]
 struct Cli {
     /// Log filter (tracing EnvFilter syntax), e.g. `info` or `e2e_steer=debug`.
-    #[arg(long, global = true, env = "E2E_STEER_LOG", default_value = "info,rustdds=warn,ros2_client=warn")]
+    #[arg(
+        long,
+        global = true,
+        env = "E2E_STEER_LOG",
+        default_value = "info,rustdds=warn,ros2_client=warn"
+    )]
     log: String,
     #[command(subcommand)]
     command: Command,

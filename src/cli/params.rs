@@ -31,7 +31,8 @@ pub fn run(cmd: ParamsCommand) -> anyhow::Result<()> {
     match cmd {
         ParamsCommand::Defaults => print(&Params::default()),
         ParamsCommand::Check { file } => {
-            let p = Params::from_file(&file).with_context(|| format!("checking {}", file.display()))?;
+            let p =
+                Params::from_file(&file).with_context(|| format!("checking {}", file.display()))?;
             print(&p)
         }
     }

@@ -36,7 +36,10 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         Some(s) => anyhow::bail!("--seconds must be positive, got {s}"),
         None => None,
     };
-    let opts = RunOptions { sim_pacmod: args.sim_pacmod, duration };
+    let opts = RunOptions {
+        sim_pacmod: args.sim_pacmod,
+        duration,
+    };
     let report = run_live(&params, &opts).context("e2e_steer failed to start")?;
     println!("{}", serde_json::to_string(&report)?);
     Ok(())

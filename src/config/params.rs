@@ -8,11 +8,11 @@ use serde::{Deserialize, Serialize};
 
 use super::InvalidParam;
 use crate::control::ControlParams;
+use crate::live::IoParams;
 use crate::model::ModelParams;
 use crate::node::{ControlCoreParams, NodeParams};
 use crate::pacmod::PacmodParams;
 use crate::preprocess::PreprocessParams;
-use crate::live::IoParams;
 use crate::speed::SpeedParams;
 
 /// Node name under which the parameters live in the file.

@@ -58,11 +58,20 @@ pub fn on_compressed(
 ) -> impl FnMut(CompressedImage, RxInfo) + Send + 'static {
     move |msg, info| {
         let Some(codec) = CompressedCodec::parse(&msg.format) else {
-            reject(&rejects, &format!("unsupported CompressedImage format {:?}", msg.format));
+            reject(
+                &rejects,
+                &format!("unsupported CompressedImage format {:?}", msg.format),
+            );
             return;
         };
         let stamp = msg.header.stamp.to_ns();
-        let recv_ns = store(&shared, stamp, &info, PayloadKind::Compressed { codec }, &msg.data);
+        let recv_ns = store(
+            &shared,
+            stamp,
+            &info,
+            PayloadKind::Compressed { codec },
+            &msg.data,
+        );
         forward(&tx, ControlInput::FrameSeen { recv_ns }, &rejects);
     }
 }
@@ -75,10 +84,18 @@ pub fn on_raw(
 ) -> impl FnMut(Image, RxInfo) + Send + 'static {
     move |msg, info| {
         let Some(encoding) = RawEncoding::parse(&msg.encoding) else {
-            reject(&rejects, &format!("unsupported Image encoding {:?}", msg.encoding));
+            reject(
+                &rejects,
+                &format!("unsupported Image encoding {:?}", msg.encoding),
+            );
             return;
         };
-        let kind = PayloadKind::Raw { width: msg.width, height: msg.height, step: msg.step, encoding };
+        let kind = PayloadKind::Raw {
+            width: msg.width,
+            height: msg.height,
+            step: msg.step,
+            encoding,
+        };
         let stamp = msg.header.stamp.to_ns();
         let recv_ns = store(&shared, stamp, &info, kind, &msg.data);
         forward(&tx, ControlInput::FrameSeen { recv_ns }, &rejects);

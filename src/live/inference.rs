@@ -52,7 +52,10 @@ pub fn run(
         let input = match step {
             Some(PerceptionStep::Estimate(e)) => Some(ControlInput::Estimate(e)),
             Some(PerceptionStep::Failed { stamp_ns, failure }) => {
-                Some(ControlInput::PerceptionFailed { frame_stamp_ns: stamp_ns, failure })
+                Some(ControlInput::PerceptionFailed {
+                    frame_stamp_ns: stamp_ns,
+                    failure,
+                })
             }
             Some(PerceptionStep::Stale { .. }) | None => None,
         };

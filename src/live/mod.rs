@@ -108,7 +108,8 @@ fn to_msg(dir_tx: bool, tf: &TimedFrame) -> CanFrameMsg {
 /// Runs the live node until stopped. Returns an error only for start-up
 /// failures; bad input at run time is counted and logged.
 pub fn run(params: &Params, opts: &RunOptions) -> Result<RunReport, LiveError> {
-    let pre = Preprocessor::new(&params.preprocess).map_err(|e| LiveError::Preprocess(e.to_string()))?;
+    let pre =
+        Preprocessor::new(&params.preprocess).map_err(|e| LiveError::Preprocess(e.to_string()))?;
     let model = SteeringModel::load(&params.model)?;
     tracing::info!(
         model = %params.model.path.display(),
@@ -120,7 +121,10 @@ pub fn run(params: &Params, opts: &RunOptions) -> Result<RunReport, LiveError> {
         let file = params.speed.trajectory_file.clone().unwrap_or_default();
         let traj = Trajectory::from_csv_path(std::path::Path::new(&file), params.speed.min_points)
             .map_err(|e| LiveError::Trajectory(e.to_string()))?;
-        Some(SpeedCore::new(params.speed.clone(), &traj).map_err(|e| LiveError::Trajectory(e.to_string()))?)
+        Some(
+            SpeedCore::new(params.speed.clone(), &traj)
+                .map_err(|e| LiveError::Trajectory(e.to_string()))?,
+        )
     } else {
         None
     };
@@ -154,8 +158,18 @@ pub fn run(params: &Params, opts: &RunOptions) -> Result<RunReport, LiveError> {
         let (tx, rx) = mpsc::channel::<SimInput>(16);
         sim_torque_tx = Some(tx);
         sim_task = Some(rt.spawn(async move {
-            let io = DriveIo { inputs: Some(rx), outputs: None };
-            drive(&mut sim_bus, &mut sim, &clock, io, futures::future::pending::<()>()).await
+            let io = DriveIo {
+                inputs: Some(rx),
+                outputs: None,
+            };
+            drive(
+                &mut sim_bus,
+                &mut sim,
+                &clock,
+                io,
+                futures::future::pending::<()>(),
+            )
+            .await
         }));
         tracing::warn!("running against the SIMULATED PACMod on an in-process bus");
         Bus::InProc(TapBus::new(node_bus, tap_tx))
@@ -209,7 +223,10 @@ pub fn run(params: &Params, opts: &RunOptions) -> Result<RunReport, LiveError> {
     if let Some(tx) = sim_torque_tx.clone() {
         ros.subscribe::<Float64, _>("/pacmod_sim/driver_torque", qos::command(), move |t, _| {
             tracing::info!(raw = t.data, "simulated driver torque");
-            let _ = tx.try_send(SimInput::DriverTorque { raw: t.data, duration_ns: 500_000_000 });
+            let _ = tx.try_send(SimInput::DriverTorque {
+                raw: t.data,
+                duration_ns: 500_000_000,
+            });
         })?;
     }
     let steering = ros.publisher::<SteeringCommand>("/e2e_steer/steering_cmd", qos::command())?;
@@ -232,7 +249,13 @@ pub fn run(params: &Params, opts: &RunOptions) -> Result<RunReport, LiveError> {
         .spawn(move || {
             outputs::run(
                 out_rx,
-                outputs::OutputSinks { steering, interventions, diagnostics, log, notifier },
+                outputs::OutputSinks {
+                    steering,
+                    interventions,
+                    diagnostics,
+                    log,
+                    notifier,
+                },
             )
         })
         .map_err(LiveError::Runtime)?;
@@ -296,7 +319,10 @@ pub fn run(params: &Params, opts: &RunOptions) -> Result<RunReport, LiveError> {
             None => sig.await,
         }
     };
-    let dio = DriveIo { inputs: Some(ctrl_rx), outputs: Some(out_tx) };
+    let dio = DriveIo {
+        inputs: Some(ctrl_rx),
+        outputs: Some(out_tx),
+    };
     let report: DriveReport = rt.block_on(async {
         match &mut bus {
             Bus::Socket(b) => drive(b, &mut core, &clock, dio, stop_fut).await,
@@ -329,7 +355,11 @@ pub fn run(params: &Params, opts: &RunOptions) -> Result<RunReport, LiveError> {
         p99_us: h.quantile_ns(0.99).map_or(0.0, |v| v as f64 / 1e3),
         max_us: h.max_ns().map_or(0.0, |v| v as f64 / 1e3),
     };
-    let (pre_l, inf_l, e2e_l) = (stage(&lat.preprocess), stage(&lat.inference), stage(&lat.end_to_end));
+    let (pre_l, inf_l, e2e_l) = (
+        stage(&lat.preprocess),
+        stage(&lat.inference),
+        stage(&lat.end_to_end),
+    );
     drop(core);
     drop(bus);
     let out_report = out_thread.join().unwrap_or_default();

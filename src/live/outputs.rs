@@ -40,7 +40,10 @@ fn to_wall_ns(mono_ns: u64) -> u64 {
 }
 
 fn header(stamp_ns: u64, frame_id: &str) -> Header {
-    Header { stamp: Time::from_ns(stamp_ns), frame_id: frame_id.to_string() }
+    Header {
+        stamp: Time::from_ns(stamp_ns),
+        frame_id: frame_id.to_string(),
+    }
 }
 
 fn cause_code(c: InterventionCause) -> u8 {
@@ -68,7 +71,10 @@ fn intervention_msg(r: &InterventionRecord) -> Intervention {
 }
 
 fn kv(key: &str, value: impl ToString) -> KeyValue {
-    KeyValue { key: key.to_string(), value: value.to_string() }
+    KeyValue {
+        key: key.to_string(),
+        value: value.to_string(),
+    }
 }
 
 /// `/diagnostics` from one snapshot (level WARN while not engaged and
@@ -152,7 +158,9 @@ pub fn run(mut rx: mpsc::Receiver<NodeOutput>, mut sinks: OutputSinks) -> Output
                 }
                 let _ = sinks.interventions.publish(intervention_msg(&rec));
             }
-            NodeOutput::Pacmod(PacmodEvent::Transition { from, to, cause, .. }) => {
+            NodeOutput::Pacmod(PacmodEvent::Transition {
+                from, to, cause, ..
+            }) => {
                 tracing::info!(?from, ?to, ?cause, "engagement transition");
                 let _ = sinks.notifier.status(&format!("{to:?}"));
             }

@@ -68,11 +68,17 @@ impl IoParams {
         if self.can_interface.is_empty() || self.can_interface.len() > 15 {
             return Err(ParamError::new(
                 "io.can_interface",
-                format!("must be a network interface name (1..15 chars), got {:?}", self.can_interface),
+                format!(
+                    "must be a network interface name (1..15 chars), got {:?}",
+                    self.can_interface
+                ),
             ));
         }
         if self.intervention_log.is_empty() {
-            return Err(ParamError::new("io.intervention_log", "must be a file path"));
+            return Err(ParamError::new(
+                "io.intervention_log",
+                "must be a file path",
+            ));
         }
         Ok(())
     }

@@ -30,7 +30,13 @@ impl<B: CanBus> CanBus for TapBus<B> {
     fn send(&self, frame: CanFrame) -> Result<(), SendError> {
         let r = self.inner.send(frame);
         if let (Ok(()), Some(tap)) = (&r, &self.tap) {
-            let _ = tap.try_send((TapDir::Tx, TimedFrame { t_ns: monotonic_ns(), frame }));
+            let _ = tap.try_send((
+                TapDir::Tx,
+                TimedFrame {
+                    t_ns: monotonic_ns(),
+                    frame,
+                },
+            ));
         }
         r
     }
