@@ -9,7 +9,7 @@
 //! | [`model`] output decoders (the runtime wraps tract-onnx) | [`can`] SocketCAN and an in-process bus |
 //! | [`control`] smoothing and safety gate | [`bag`] rosbag2 reader (MCAP, sqlite3) |
 //! | [`pacmod`] codec, scheduler, engagement, interventions, simulator | [`replay`] offline replay and reports |
-//! | [`speed`] expert trajectory lookup and longitudinal control | [`cli`] the `e2e-steer` command |
+//! | [`speed`] expert trajectory lookup and longitudinal control | `src/cli`: the `e2e-steer` command (binary) |
 //! | [`metrics`] whiteness, errors, histograms | [`live`] the live node: threads, ROS 2, CAN |
 //! | [`node`] the node core every adapter drives | |
 //!

@@ -92,6 +92,9 @@ fn info() -> anyhow::Result<()> {
         serde_json::json!({
             "version": env!("CARGO_PKG_VERSION"),
             "ros2_distribution": distro,
+            "pacmod_dbc_versions": ["3.4"],
+            "model_formulations": ["steering", "regression", "classification", "mdn", "ebm"],
+            "jpeg_decoders": ["turbojpeg_crop", "turbojpeg", "turbojpeg_crop_half", "turbojpeg_crop_quarter", "zune"],
         })
     );
     Ok(())

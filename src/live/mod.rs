@@ -345,6 +345,13 @@ pub fn run(params: &Params, opts: &RunOptions) -> Result<RunReport, LiveError> {
         t += 1_000_000;
         std::thread::sleep(Duration::from_millis(1));
     }
+    // The output channel closed with the control loop: log what the
+    // shutdown itself produced (the final transition) here.
+    while let Some(out) = core.poll_output() {
+        if let NodeOutput::Pacmod(ev) = out {
+            tracing::info!(?ev, "at shutdown");
+        }
+    }
     stop.store(true, Ordering::Relaxed);
     shared.fresh.notify_all();
     let _ = inf_thread.join();
