@@ -1,0 +1,652 @@
+//! The replay engine: the node core driven by a recording's clock.
+//!
+//! A single-threaded discrete-event loop over the recording's log time.
+//! It runs the *same* objects as the live node ([`FrameSlot`],
+//! [`Perception`], [`ControlCore`]) and nothing else decides what the node
+//! does:
+//!
+//! - a camera message is put into the slot at its log time (the receive
+//!   time), with `stamp_age = log time - header stamp`, and reported to the
+//!   control core as [`ControlInput::FrameSeen`];
+//! - the inference loop ticks every `node.inference_rate_hz` period from the
+//!   first camera frame: it takes the newest frame (a frame overwritten
+//!   before a tick was dropped as *not newest*, exactly as on the car), runs
+//!   [`Perception::step`] with `now` = the tick (stale frames are dropped by
+//!   the same rule), and hands the estimate, failure and counters to the
+//!   control core;
+//! - recorded CAN frames go to [`ControlCore::handle_frame`] at their log
+//!   time, poses as [`ControlInput::Pose`];
+//! - the control core's deadlines ([`Endpoint::next_deadline`]) become
+//!   `handle_timeout` calls, and after every event `poll_transmit` is drained:
+//!   every CAN frame the node would have sent is kept with its simulated time.
+//!
+//! Ties at one instant: recorded messages first (in bag order), then the
+//! inference tick, then the control deadline. Simulated compute time is
+//! zero: the stage clock of [`Perception::step`] is held at the tick.
+//! Nothing here reads a clock except `compute_clock`, used only to time
+//! each `Perception::step` for the timing report, never fed back into the
+//! timeline: two replays of one recording give the same records.
+
+use super::series::{Series, DEFAULT_MAX_GAP_NS};
+use crate::bag::{self, BagMessage};
+use crate::can::driver::Endpoint;
+use crate::can::{CanFrame, TimedFrame};
+use crate::model::{Distribution, Grid, GridKind, Prediction};
+use crate::msgs::{CanFrameMsg, CompressedImage, Float64, Image, PoseStamped, RosType};
+use crate::node::{
+    CompressedCodec, ControlCore, ControlCoreParams, ControlInput, Frame, FrameSlot, NodeOutput,
+    PayloadKind, Perception, PerceptionCounters, PerceptionFailure, PerceptionStep, RawEncoding,
+    SlotStats,
+};
+use crate::pacmod::{Codec, Message, MessageKind, PacmodCounters};
+
+/// The node's default topics.
+pub const DEFAULT_CAMERA_TOPIC: &str = "/interfacea/link2/image/compressed";
+pub const DEFAULT_POSE_TOPIC: &str = "/current_pose";
+pub const DEFAULT_CAN_TOPIC: &str = "/pacmod/can_rx";
+
+/// At most this many frames leave the control core at one instant (the
+/// scheduler spaces frames, so more would mean a bug; the cap keeps the
+/// loop finite whatever happens).
+const MAX_TX_PER_INSTANT: usize = 16;
+/// A control deadline that does not move past the instant it was handled
+/// is retried this much later (and counted), so the loop always advances.
+const STUCK_DEADLINE_STEP_NS: u64 = 1_000_000;
+
+/// Which topics the replay reads.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Topics {
+    /// `sensor_msgs/CompressedImage` or `sensor_msgs/Image`.
+    pub camera: String,
+    /// `geometry_msgs/PoseStamped`.
+    pub pose: String,
+    /// `can_msgs/Frame`: the PACMod reports as received by the node.
+    pub can: String,
+    /// Optional `std_msgs/Float64` steering-wheel angle (rad, positive =
+    /// left) used as ground truth instead of STEERING_RPT.MANUAL_INPUT.
+    pub steering: Option<String>,
+}
+
+impl Default for Topics {
+    fn default() -> Self {
+        Self {
+            camera: DEFAULT_CAMERA_TOPIC.into(),
+            pose: DEFAULT_POSE_TOPIC.into(),
+            can: DEFAULT_CAN_TOPIC.into(),
+            steering: None,
+        }
+    }
+}
+
+impl Topics {
+    pub fn all(&self) -> Vec<String> {
+        let mut v = vec![self.camera.clone(), self.pose.clone(), self.can.clone()];
+        v.extend(self.steering.clone());
+        v
+    }
+}
+
+/// Engine settings besides the node's parameters.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EngineOptions {
+    pub topics: Topics,
+    /// Keep each used frame's distribution over the grid (classification,
+    /// EBM, MDN) for heat-map plots.
+    pub capture_distributions: bool,
+    /// See [`super::series`]: the longest gap over which a recorded value is
+    /// still aligned to a frame.
+    pub max_gap_ns: u64,
+}
+
+impl Default for EngineOptions {
+    fn default() -> Self {
+        Self {
+            topics: Topics::default(),
+            capture_distributions: false,
+            max_gap_ns: DEFAULT_MAX_GAP_NS,
+        }
+    }
+}
+
+/// What became of one camera frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FrameStatus {
+    /// Taken by the inference loop and steered on.
+    Used,
+    /// Overwritten in the slot by a newer frame before a tick took it.
+    NotNewest,
+    /// Taken, but older than `node.max_frame_age_ms` at the tick.
+    Stale,
+    /// Taken; the payload could not be decoded / pre-processed.
+    DecodeError,
+    /// Taken; the model failed or gave a non-finite angle.
+    InferenceError,
+    /// A camera message the node cannot take (unknown format or encoding).
+    Unsupported,
+    /// Still in the slot when the replay ended.
+    EndOfReplay,
+}
+
+impl FrameStatus {
+    /// The `drop_reason` column; `None` for a used frame.
+    pub const fn drop_reason(self) -> Option<&'static str> {
+        match self {
+            Self::Used => None,
+            Self::NotNewest => Some("not_newest"),
+            Self::Stale => Some("stale"),
+            Self::DecodeError => Some("decode_error"),
+            Self::InferenceError => Some("inference_error"),
+            Self::Unsupported => Some("unsupported"),
+            Self::EndOfReplay => Some("end_of_replay"),
+        }
+    }
+}
+
+/// One camera frame of the replay.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReplayFrame {
+    /// Header stamp, ns.
+    pub stamp_ns: u64,
+    /// Log (receive) time, ns: when it entered the slot.
+    pub log_ns: u64,
+    pub status: FrameStatus,
+    /// The tick that took it from the slot.
+    pub tick_ns: Option<u64>,
+    /// Its age at that tick (from the stamp mapped onto the log clock).
+    pub age_ns: Option<u64>,
+    /// The model's steering-wheel angle, rad.
+    pub model_angle_rad: Option<f64>,
+    /// The gated setpoint latched for PACMod, rad (the commanded angle).
+    pub setpoint_rad: Option<f64>,
+    /// The position in the STEERING_CMD sent for it (slewed; the measured
+    /// angle while the node is not engaged), rad.
+    pub cmd_position_rad: Option<f64>,
+    /// Whether the node was engaged when it steered on this frame.
+    pub node_engaged: Option<bool>,
+    /// Recorded steering-wheel angle at the stamp (see [`super::series`]), rad.
+    pub ground_truth_rad: Option<f64>,
+    /// Recorded VEHICLE_SPEED_RPT at the stamp, m/s.
+    pub speed_m_s: Option<f64>,
+    /// Recorded GLOBAL_RPT.SYSTEM_ENABLED at the stamp.
+    pub recorded_engaged: Option<bool>,
+    /// Wall-clock time of `Perception::step` (varies per run; timing only).
+    pub compute_ns: Option<u64>,
+}
+
+/// A CAN frame the node sent, at its simulated time.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TxFrame {
+    pub t_ns: u64,
+    pub frame: CanFrame,
+}
+
+/// A node output at its simulated time.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TimedOutput {
+    pub t_ns: u64,
+    pub output: NodeOutput,
+}
+
+/// A model's distribution, copied out of the model's buffers.
+#[derive(Clone, Debug, PartialEq)]
+pub enum CapturedDistribution {
+    Grid {
+        grid: Grid,
+        kind: GridKind,
+        values: Vec<f32>,
+    },
+    Mixture {
+        weights: Vec<f32>,
+        means_rad: Vec<f32>,
+        sigmas_rad: Vec<f32>,
+    },
+}
+
+impl CapturedDistribution {
+    fn from_prediction(p: &Prediction<'_>) -> Option<Self> {
+        match p.distribution {
+            Distribution::None => None,
+            Distribution::Grid { grid, kind, values } => Some(Self::Grid {
+                grid,
+                kind,
+                values: values.to_vec(),
+            }),
+            Distribution::Mixture {
+                weights,
+                means_rad,
+                sigmas_rad,
+            } => Some(Self::Mixture {
+                weights: weights.to_vec(),
+                means_rad: means_rad.to_vec(),
+                sigmas_rad: sigmas_rad.to_vec(),
+            }),
+        }
+    }
+}
+
+/// The distribution behind one used frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DistributionSample {
+    /// Index into [`ReplayOutput::frames`].
+    pub frame: usize,
+    pub stamp_ns: u64,
+    pub distribution: CapturedDistribution,
+}
+
+/// What the engine saw besides camera frames.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct EngineCounters {
+    pub camera_messages: u64,
+    pub can_messages: u64,
+    /// Recorded RTR / error frames (not handed to the core).
+    pub can_non_data: u64,
+    pub pose_messages: u64,
+    pub steering_messages: u64,
+    /// Messages whose CDR or type did not decode (skipped, first error kept).
+    pub bad_messages: u64,
+    pub inference_ticks: u64,
+    pub control_timeouts: u64,
+    pub stuck_deadlines: u64,
+}
+
+/// Everything a replay produced.
+#[derive(Clone, Debug)]
+pub struct ReplayOutput {
+    /// Simulated span: the engine's start and the last instant it processed.
+    pub start_ns: u64,
+    pub end_ns: u64,
+    pub frames: Vec<ReplayFrame>,
+    pub can_tx: Vec<TxFrame>,
+    pub outputs: Vec<TimedOutput>,
+    pub distributions: Vec<DistributionSample>,
+    /// The recorded ground-truth series (log time, rad).
+    pub ground_truth: Vec<(u64, f64)>,
+    pub counters: EngineCounters,
+    pub perception: PerceptionCounters,
+    pub slot: SlotStats,
+    pub pacmod: PacmodCounters,
+    /// The first message that failed to decode, for the report.
+    pub first_bad_message: Option<String>,
+}
+
+impl ReplayOutput {
+    pub fn span_ns(&self) -> u64 {
+        self.end_ns.saturating_sub(self.start_ns)
+    }
+}
+
+/// The engine. Feed it the recording's messages in log-time order with
+/// [`ReplayEngine::handle_message`], then call [`ReplayEngine::finish`].
+pub struct ReplayEngine<C: FnMut() -> u64> {
+    perception: Perception,
+    control: ControlCore,
+    slot: FrameSlot,
+    taken: Frame,
+    codec: Codec,
+    opts: EngineOptions,
+    period_ns: u64,
+    compute_clock: C,
+    start_ns: u64,
+    now_ns: u64,
+    next_tick_ns: Option<u64>,
+    last_timeout_ns: Option<u64>,
+    pending: Option<usize>,
+    frames: Vec<ReplayFrame>,
+    can_tx: Vec<TxFrame>,
+    outputs: Vec<TimedOutput>,
+    distributions: Vec<DistributionSample>,
+    truth: Series<f64>,
+    speed: Series<f64>,
+    engaged: Series<bool>,
+    counters: EngineCounters,
+    first_bad: Option<String>,
+}
+
+impl<C: FnMut() -> u64> ReplayEngine<C> {
+    /// An engine whose simulated time starts at `start_ns` (the first log
+    /// time replayed). `compute_clock` is read around each perception step
+    /// only (monotonic ns; the CLI passes the wall clock, tests a fake).
+    pub fn new(
+        perception: Perception,
+        core: &ControlCoreParams,
+        opts: EngineOptions,
+        start_ns: u64,
+        compute_clock: C,
+    ) -> Self {
+        Self {
+            perception,
+            control: ControlCore::new(core, start_ns),
+            slot: FrameSlot::default(),
+            taken: Frame::default(),
+            codec: Codec::new(core.pacmod.dbc_version),
+            period_ns: core.node.inference_period_ns().max(1),
+            compute_clock,
+            start_ns,
+            now_ns: start_ns,
+            next_tick_ns: None,
+            last_timeout_ns: None,
+            pending: None,
+            frames: Vec::new(),
+            can_tx: Vec::new(),
+            outputs: Vec::new(),
+            distributions: Vec::new(),
+            truth: Series::new(),
+            speed: Series::new(),
+            engaged: Series::new(),
+            counters: EngineCounters::default(),
+            first_bad: None,
+            opts,
+        }
+    }
+
+    /// The simulated time of the last event processed.
+    pub fn now_ns(&self) -> u64 {
+        self.now_ns
+    }
+
+    pub fn frames(&self) -> &[ReplayFrame] {
+        &self.frames
+    }
+
+    pub fn control(&self) -> &ControlCore {
+        &self.control
+    }
+
+    /// Runs every tick and control deadline before the message's log time,
+    /// then handles the message at its log time. Messages of other topics
+    /// are ignored; undecodable ones are counted and skipped.
+    pub fn handle_message(&mut self, msg: &BagMessage) {
+        let t = msg.log_time_ns.max(self.now_ns);
+        self.advance_before(t);
+        self.now_ns = t;
+        let topic: &str = &msg.topic;
+        let r = if topic == self.opts.topics.camera {
+            self.on_camera(msg, t)
+        } else if topic == self.opts.topics.can {
+            self.on_can(msg, t)
+        } else if topic == self.opts.topics.pose {
+            self.on_pose(msg, t)
+        } else if self.opts.topics.steering.as_deref() == Some(topic) {
+            self.on_steering(msg, t)
+        } else {
+            Ok(())
+        };
+        if let Err(e) = r {
+            self.counters.bad_messages += 1;
+            if self.first_bad.is_none() {
+                self.first_bad = Some(e.to_string());
+            }
+        }
+    }
+
+    /// Runs the timeline up to and including `end_ns`, aligns the recorded
+    /// series to the frames and returns everything.
+    pub fn finish(mut self, end_ns: u64) -> ReplayOutput {
+        let end_ns = end_ns.max(self.now_ns);
+        self.advance_before(end_ns.saturating_add(1));
+        self.now_ns = end_ns;
+        let gap = self.opts.max_gap_ns;
+        for f in &mut self.frames {
+            f.ground_truth_rad = self.truth.interpolate(f.stamp_ns, gap);
+            f.speed_m_s = self.speed.interpolate(f.stamp_ns, gap);
+            f.recorded_engaged = self.engaged.latest(f.stamp_ns, gap);
+        }
+        let slot = self.slot.stats();
+        ReplayOutput {
+            start_ns: self.start_ns,
+            end_ns,
+            perception: self.perception.counters(slot.received, slot.not_newest),
+            slot,
+            pacmod: self.control.pacmod().counters(),
+            frames: self.frames,
+            can_tx: self.can_tx,
+            outputs: self.outputs,
+            distributions: self.distributions,
+            ground_truth: self.truth.samples().to_vec(),
+            counters: self.counters,
+            first_bad_message: self.first_bad,
+        }
+    }
+
+    /// Processes inference ticks and control deadlines strictly before `limit_ns`.
+    fn advance_before(&mut self, limit_ns: u64) {
+        loop {
+            let tick = self.next_tick_ns.unwrap_or(u64::MAX);
+            let (ctl, bumped) = self.control_due();
+            let t = tick.min(ctl);
+            if t >= limit_ns {
+                return;
+            }
+            let t = t.max(self.now_ns);
+            self.now_ns = t;
+            if tick <= ctl {
+                self.tick(t);
+            } else {
+                if bumped {
+                    self.counters.stuck_deadlines += 1;
+                }
+                self.control_timeout(t);
+            }
+        }
+    }
+
+    /// The control core's next deadline, and whether it had to be moved
+    /// because it did not pass the last instant it was handled at.
+    fn control_due(&self) -> (u64, bool) {
+        let d = self.control.next_deadline().unwrap_or(u64::MAX);
+        match self.last_timeout_ns {
+            Some(last) if d <= last => (last.saturating_add(STUCK_DEADLINE_STEP_NS), true),
+            _ => (d, false),
+        }
+    }
+
+    fn control_timeout(&mut self, t: u64) {
+        self.counters.control_timeouts += 1;
+        self.control.handle_timeout(t);
+        self.drain(t, None);
+        self.last_timeout_ns = Some(t);
+    }
+
+    /// One inference-loop iteration at `t`.
+    fn tick(&mut self, t: u64) {
+        self.next_tick_ns = Some(t.saturating_add(self.period_ns));
+        self.counters.inference_ticks += 1;
+        if !self.slot.take_into(&mut self.taken) {
+            return;
+        }
+        let Some(idx) = self.pending.take() else {
+            return;
+        };
+        let capture = self.opts.capture_distributions;
+        let mut captured = None;
+        let c0 = (self.compute_clock)();
+        let step = self.perception.step(
+            &self.taken,
+            t,
+            || t,
+            |p| {
+                if capture {
+                    captured = CapturedDistribution::from_prediction(p);
+                }
+            },
+        );
+        let c1 = (self.compute_clock)();
+        let slot = self.slot.stats();
+        let counters = self.perception.counters(slot.received, slot.not_newest);
+        let rec = &mut self.frames[idx];
+        rec.tick_ns = Some(t);
+        // the slot's exposure time: the stamp, never later than the receive time
+        rec.age_ns = Some(t.saturating_sub(rec.stamp_ns.min(rec.log_ns)));
+        match step {
+            Some(PerceptionStep::Stale { age_ns, .. }) => {
+                rec.status = FrameStatus::Stale;
+                rec.age_ns = Some(age_ns);
+            }
+            Some(PerceptionStep::Failed { failure, .. }) => {
+                rec.status = match failure {
+                    PerceptionFailure::Decode => FrameStatus::DecodeError,
+                    PerceptionFailure::Inference => FrameStatus::InferenceError,
+                };
+                rec.compute_ns = Some(c1.saturating_sub(c0));
+                let stamp = rec.stamp_ns;
+                self.control.handle_input(
+                    ControlInput::PerceptionFailed {
+                        frame_stamp_ns: stamp,
+                        failure,
+                    },
+                    t,
+                );
+            }
+            Some(PerceptionStep::Estimate(e)) => {
+                rec.status = FrameStatus::Used;
+                rec.model_angle_rad = Some(e.model_angle_rad);
+                rec.compute_ns = Some(c1.saturating_sub(c0));
+                if let Some(distribution) = captured {
+                    self.distributions.push(DistributionSample {
+                        frame: idx,
+                        stamp_ns: rec.stamp_ns,
+                        distribution,
+                    });
+                }
+                self.control.handle_input(ControlInput::Estimate(e), t);
+            }
+            // A taken frame always has its metadata; nothing to do otherwise.
+            None => {}
+        }
+        self.control
+            .handle_input(ControlInput::PerceptionCounters(counters), t);
+        self.drain(t, Some(idx));
+    }
+
+    /// Sends what the control core has due at `t` and collects its outputs;
+    /// a steering command is attached to frame `frame` (the one just steered on).
+    fn drain(&mut self, t: u64, frame: Option<usize>) {
+        let steering_id = self.codec.id(MessageKind::SteeringCmd);
+        let mut sent_steering = false;
+        for _ in 0..MAX_TX_PER_INSTANT {
+            match self.control.poll_transmit(t) {
+                Some(f) => {
+                    sent_steering |= f.id == steering_id && !f.extended;
+                    self.can_tx.push(TxFrame { t_ns: t, frame: f });
+                }
+                None => break,
+            }
+        }
+        while let Some(output) = self.control.poll_output() {
+            if let (NodeOutput::SteeringCommand(c), Some(i)) = (&output, frame) {
+                let rec = &mut self.frames[i];
+                rec.setpoint_rad = Some(c.setpoint_rad);
+                rec.node_engaged = Some(c.engaged);
+                rec.cmd_position_rad = Some(if sent_steering {
+                    self.control.pacmod().commanded_position_rad()
+                } else {
+                    c.commanded_rad
+                });
+            }
+            self.outputs.push(TimedOutput { t_ns: t, output });
+        }
+    }
+
+    fn on_camera(&mut self, msg: &BagMessage, t: u64) -> Result<(), bag::BagError> {
+        self.counters.camera_messages += 1;
+        let (stamp_ns, kind, data) = if *msg.ros_type == *CompressedImage::ros_type_name() {
+            let img: CompressedImage = bag::decode(msg)?;
+            let kind =
+                CompressedCodec::parse(&img.format).map(|codec| PayloadKind::Compressed { codec });
+            (img.header.stamp.to_ns(), kind, img.data)
+        } else {
+            let img: Image = bag::decode(msg)?;
+            let kind = RawEncoding::parse(&img.encoding).map(|encoding| PayloadKind::Raw {
+                width: img.width,
+                height: img.height,
+                step: img.step,
+                encoding,
+            });
+            (img.header.stamp.to_ns(), kind, img.data)
+        };
+        let mut rec = ReplayFrame {
+            stamp_ns,
+            log_ns: t,
+            status: FrameStatus::EndOfReplay,
+            tick_ns: None,
+            age_ns: None,
+            model_angle_rad: None,
+            setpoint_rad: None,
+            cmd_position_rad: None,
+            node_engaged: None,
+            ground_truth_rad: None,
+            speed_m_s: None,
+            recorded_engaged: None,
+            compute_ns: None,
+        };
+        let idx = self.frames.len();
+        match kind {
+            Some(kind) => {
+                if let Some(prev) = self.pending.replace(idx) {
+                    self.frames[prev].status = FrameStatus::NotNewest;
+                }
+                let age = t.saturating_sub(stamp_ns);
+                self.slot.put(stamp_ns, t, age, kind, &data);
+                if self.next_tick_ns.is_none() {
+                    self.next_tick_ns = Some(t);
+                }
+            }
+            None => rec.status = FrameStatus::Unsupported,
+        }
+        self.frames.push(rec);
+        self.control
+            .handle_input(ControlInput::FrameSeen { recv_ns: t }, t);
+        self.drain(t, None);
+        Ok(())
+    }
+
+    fn on_can(&mut self, msg: &BagMessage, t: u64) -> Result<(), bag::BagError> {
+        self.counters.can_messages += 1;
+        let m: CanFrameMsg = bag::decode(msg)?;
+        let Some(frame) = bag::to_can_frame(&m)? else {
+            self.counters.can_non_data += 1;
+            return Ok(());
+        };
+        if let Ok(report) = self.codec.decode(&frame) {
+            match report {
+                Message::SteeringRpt(r) if self.opts.topics.steering.is_none() => {
+                    self.truth.push(t, r.manual_input_rad);
+                }
+                Message::GlobalRpt(r) => {
+                    self.engaged.push(t, r.system_enabled);
+                }
+                Message::VehicleSpeedRpt(r) if r.valid => {
+                    self.speed.push(t, r.speed_m_s);
+                }
+                _ => {}
+            }
+        }
+        self.control.handle_frame(&TimedFrame { t_ns: t, frame }, t);
+        self.drain(t, None);
+        Ok(())
+    }
+
+    fn on_pose(&mut self, msg: &BagMessage, t: u64) -> Result<(), bag::BagError> {
+        self.counters.pose_messages += 1;
+        let p: PoseStamped = bag::decode(msg)?;
+        self.control.handle_input(
+            ControlInput::Pose {
+                x_m: p.pose.position.x,
+                y_m: p.pose.position.y,
+                yaw_rad: p.pose.orientation.yaw_rad(),
+            },
+            t,
+        );
+        self.drain(t, None);
+        Ok(())
+    }
+
+    fn on_steering(&mut self, msg: &BagMessage, t: u64) -> Result<(), bag::BagError> {
+        self.counters.steering_messages += 1;
+        let v: Float64 = bag::decode(msg)?;
+        if v.data.is_finite() {
+            self.truth.push(t, v.data);
+        }
+        Ok(())
+    }
+}
