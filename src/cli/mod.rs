@@ -3,6 +3,7 @@
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+mod replay;
 mod synth;
 
 #[derive(Parser, Debug)]
@@ -22,6 +23,8 @@ enum Command {
     /// Synthetic camera frames from the procedural road renderer.
     #[command(subcommand)]
     Synth(synth::SynthCommand),
+    /// Replay a rosbag2 recording through the node core (simulated time) and report.
+    Replay(replay::ReplayArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -30,6 +33,7 @@ pub fn main() -> ExitCode {
     let result: anyhow::Result<()> = match cli.command {
         Command::Info => info(),
         Command::Synth(cmd) => synth::run(cmd),
+        Command::Replay(args) => replay::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -8,12 +8,14 @@
 //!   inference loop, control core -> CAN frames), sans-IO;
 //! - [`series`]: recorded series (ground truth, speed, engagement) aligned to frames;
 //! - [`run`]: a bag through the engine (the file adapter), with slicing and progress;
+//! - [`outputs`]: a replay into its output folder (reports, can_tx.log, plots);
 //! - [`report`]: `frames.csv`, `metrics.json` (deterministic), `timing.json`.
 //! - [`plots`]: PNG plots (angles over time, grid heat map, latency histogram).
 //! - [`mcap_out`]: an MCAP of the node's outputs that Foxglove Studio opens.
 
 pub mod engine;
 pub mod mcap_out;
+pub mod outputs;
 pub mod plots;
 pub mod report;
 pub mod run;
@@ -23,4 +25,4 @@ pub use engine::{
     EngineOptions, FrameStatus, ReplayEngine, ReplayFrame, ReplayOutput, Topics, TxFrame,
 };
 pub use report::{write_reports, FrameRecord, Metrics, Timing};
-pub use run::{replay_bag, ReplayError, ReplaySlice};
+pub use run::{perception_from_params, replay_bag, ReplayError, ReplaySlice};

@@ -64,9 +64,11 @@ fn draw_err<E: std::fmt::Display>(what: &'static str) -> impl Fn(E) -> PlotError
 }
 
 fn save_png(path: &Path, buf: &[u8], w: u32, h: u32) -> Result<(), PlotError> {
-    image::save_buffer(path, buf, w, h, image::ExtendedColorType::Rgb8).map_err(|source| PlotError::Png {
-        path: path.to_path_buf(),
-        source,
+    image::save_buffer(path, buf, w, h, image::ExtendedColorType::Rgb8).map_err(|source| {
+        PlotError::Png {
+            path: path.to_path_buf(),
+            source,
+        }
     })
 }
 
@@ -87,7 +89,10 @@ fn angle_series(records: &[FrameRecord]) -> [Series; 3] {
     let pick = |f: fn(&FrameRecord) -> Option<f64>| -> Series {
         records
             .iter()
-            .filter_map(|r| f(r).filter(|v| v.is_finite()).map(|v| (secs(t0, r.stamp_ns), v.to_degrees())))
+            .filter_map(|r| {
+                f(r).filter(|v| v.is_finite())
+                    .map(|v| (secs(t0, r.stamp_ns), v.to_degrees()))
+            })
             .collect()
     };
     [
@@ -97,7 +102,11 @@ fn angle_series(records: &[FrameRecord]) -> [Series; 3] {
     ]
 }
 
-pub(crate) fn angles_rgb(records: &[FrameRecord], title: &str, text: bool) -> Result<Vec<u8>, PlotError> {
+pub(crate) fn angles_rgb(
+    records: &[FrameRecord],
+    title: &str,
+    text: bool,
+) -> Result<Vec<u8>, PlotError> {
     let series = angle_series(records);
     let t_max = records
         .last()
@@ -120,7 +129,9 @@ pub(crate) fn angles_rgb(records: &[FrameRecord], title: &str, text: bool) -> Re
         let mut b = ChartBuilder::on(&root);
         b.margin(12);
         if text {
-            b.caption(title, ("sans-serif", 22)).x_label_area_size(40).y_label_area_size(60);
+            b.caption(title, ("sans-serif", 22))
+                .x_label_area_size(40)
+                .y_label_area_size(60);
         }
         let mut chart = b
             .build_cartesian_2d(0.0..t_max, (lo - pad)..(hi + pad))
@@ -201,7 +212,11 @@ fn colormap(x: f32) -> RGBColor {
         (0.75, [94.0, 201.0, 98.0]),
         (1.0, [253.0, 231.0, 37.0]),
     ];
-    let x = if x.is_finite() { x.clamp(0.0, 1.0) } else { 0.0 };
+    let x = if x.is_finite() {
+        x.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     let mut i = 0;
     while i + 2 < STOPS.len() && x > STOPS[i + 1].0 {
         i += 1;
@@ -227,7 +242,9 @@ pub(crate) fn grid_heatmap_rgb(
     if n < 2 || series.iter().any(|s| s.1.len() != n) {
         return Err(PlotError::Input {
             what,
-            message: format!("need at least 2 candidates and the same count in every row (first row has {n})"),
+            message: format!(
+                "need at least 2 candidates and the same count in every row (first row has {n})"
+            ),
         });
     }
     let (g0, g1) = grid;
@@ -235,7 +252,11 @@ pub(crate) fn grid_heatmap_rgb(
     let t0 = series[0].0;
     let t_end = secs(t0, series[series.len() - 1].0);
     // each column lasts until the next stamp (the last one a median step)
-    let dt_last = if series.len() > 1 { t_end / (series.len() - 1) as f64 } else { 0.1 };
+    let dt_last = if series.len() > 1 {
+        t_end / (series.len() - 1) as f64
+    } else {
+        0.1
+    };
     let t_max = (t_end + dt_last).max(1e-3);
     let (v0, v1) = (view_rad.0.to_degrees(), view_rad.1.to_degrees());
     let mut buf = vec![0u8; (W * H * 3) as usize];
@@ -245,9 +266,13 @@ pub(crate) fn grid_heatmap_rgb(
         let mut b = ChartBuilder::on(&root);
         b.margin(12);
         if text {
-            b.caption(title, ("sans-serif", 22)).x_label_area_size(40).y_label_area_size(60);
+            b.caption(title, ("sans-serif", 22))
+                .x_label_area_size(40)
+                .y_label_area_size(60);
         }
-        let mut chart = b.build_cartesian_2d(0.0..t_max, v0..v1).map_err(draw_err(what))?;
+        let mut chart = b
+            .build_cartesian_2d(0.0..t_max, v0..v1)
+            .map_err(draw_err(what))?;
         let mut cells = Vec::new();
         for (k, (stamp, vals)) in series.iter().enumerate() {
             let x0 = secs(t0, *stamp);
@@ -269,7 +294,10 @@ pub(crate) fn grid_heatmap_rgb(
                     GridValue::Probability => norm,
                     GridValue::Energy => 1.0 - norm,
                 };
-                cells.push(Rectangle::new([(x0, a.max(v0)), (x1, bnd.min(v1))], colormap(x).filled()));
+                cells.push(Rectangle::new(
+                    [(x0, a.max(v0)), (x1, bnd.min(v1))],
+                    colormap(x).filled(),
+                ));
             }
         }
         chart.draw_series(cells).map_err(draw_err(what))?;
@@ -288,8 +316,9 @@ pub(crate) fn grid_heatmap_rgb(
                 .draw_series(LineSeries::new(line, RED.stroke_width(2)))
                 .map_err(draw_err(what))?;
             if text {
-                s.label("ground truth")
-                    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
+                s.label("ground truth").legend(|(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2))
+                });
                 chart
                     .configure_series_labels()
                     .background_style(WHITE.mix(0.8))
@@ -303,16 +332,30 @@ pub(crate) fn grid_heatmap_rgb(
 }
 
 /// Histogram of compute latency (ms) with 1 ms bins (finer when the range is small).
-pub fn latency_histogram_png(path: &Path, compute_ns: &[u64], title: &str) -> Result<(), PlotError> {
+pub fn latency_histogram_png(
+    path: &Path,
+    compute_ns: &[u64],
+    title: &str,
+) -> Result<(), PlotError> {
     let buf = latency_rgb(compute_ns, title, text_available())?;
     save_png(path, &buf, W, H)
 }
 
-pub(crate) fn latency_rgb(compute_ns: &[u64], title: &str, text: bool) -> Result<Vec<u8>, PlotError> {
+pub(crate) fn latency_rgb(
+    compute_ns: &[u64],
+    title: &str,
+    text: bool,
+) -> Result<Vec<u8>, PlotError> {
     let what = "latency histogram";
     let ms: Vec<f64> = compute_ns.iter().map(|&n| n as f64 * 1e-6).collect();
     let max = ms.iter().copied().fold(0.0, f64::max).max(1e-3);
-    let bin = if max > 60.0 { (max / 60.0).ceil() } else if max > 6.0 { 1.0 } else { 0.1 };
+    let bin = if max > 60.0 {
+        (max / 60.0).ceil()
+    } else if max > 6.0 {
+        1.0
+    } else {
+        0.1
+    };
     let nb = ((max / bin).floor() as usize) + 1;
     let mut counts = vec![0u64; nb];
     for v in &ms {
@@ -326,7 +369,9 @@ pub(crate) fn latency_rgb(compute_ns: &[u64], title: &str, text: bool) -> Result
         let mut b = ChartBuilder::on(&root);
         b.margin(12);
         if text {
-            b.caption(title, ("sans-serif", 22)).x_label_area_size(40).y_label_area_size(60);
+            b.caption(title, ("sans-serif", 22))
+                .x_label_area_size(40)
+                .y_label_area_size(60);
         }
         let mut chart = b
             .build_cartesian_2d(0.0..(nb as f64 * bin), 0.0..(top as f64 * 1.1))
@@ -339,10 +384,17 @@ pub(crate) fn latency_rgb(compute_ns: &[u64], title: &str, text: bool) -> Result
                 .draw()
                 .map_err(draw_err(what))?;
         }
-        let bars = counts.iter().enumerate().filter(|(_, &c)| c > 0).map(|(i, &c)| {
-            let x0 = i as f64 * bin;
-            Rectangle::new([(x0, 0.0), (x0 + bin * 0.9, c as f64)], BLUE.mix(0.7).filled())
-        });
+        let bars = counts
+            .iter()
+            .enumerate()
+            .filter(|(_, &c)| c > 0)
+            .map(|(i, &c)| {
+                let x0 = i as f64 * bin;
+                Rectangle::new(
+                    [(x0, 0.0), (x0 + bin * 0.9, c as f64)],
+                    BLUE.mix(0.7).filled(),
+                )
+            });
         chart.draw_series(bars).map_err(draw_err(what))?;
         root.present().map_err(draw_err(what))?;
     }
@@ -359,7 +411,9 @@ mod tests {
     }
 
     fn count(buf: &[u8], f: impl Fn([u8; 3]) -> bool) -> usize {
-        buf.chunks_exact(3).filter(|p| f([p[0], p[1], p[2]])).count()
+        buf.chunks_exact(3)
+            .filter(|p| f([p[0], p[1], p[2]]))
+            .count()
     }
 
     fn records() -> Vec<FrameRecord> {
@@ -401,25 +455,62 @@ mod tests {
         let series: Vec<(u64, Vec<f32>)> = (0..40u64)
             .map(|k| {
                 let peak = if k < 20 { 0.5 } else { -0.5 };
-                let v = grid.iter().map(|g| (-((g - peak) / 0.1).powi(2)).exp() as f32).collect();
+                let v = grid
+                    .iter()
+                    .map(|g| (-((g - peak) / 0.1).powi(2)).exp() as f32)
+                    .collect();
                 (k * 100_000_000, v)
             })
             .collect();
-        let buf = grid_heatmap_rgb(&series, (-1.0, 1.0), GridValue::Probability, (-1.0, 1.0), &[], "", false).unwrap();
+        let buf = grid_heatmap_rgb(
+            &series,
+            (-1.0, 1.0),
+            GridValue::Probability,
+            (-1.0, 1.0),
+            &[],
+            "",
+            false,
+        )
+        .unwrap();
         // no text: the plot spans the margins; y = +0.5 rad is at 1/4 height
         let plot_h = H - 24;
         let y_up = 12 + plot_h / 4;
         let y_down = 12 + 3 * plot_h / 4;
         let (x_early, x_late) = (12 + (W - 24) / 4, 12 + 3 * (W - 24) / 4);
         let bright = |p: [u8; 3]| p[0] > 200 && p[1] > 200;
-        assert!(bright(px(&buf, x_early, y_up)), "{:?}", px(&buf, x_early, y_up));
+        assert!(
+            bright(px(&buf, x_early, y_up)),
+            "{:?}",
+            px(&buf, x_early, y_up)
+        );
         assert!(!bright(px(&buf, x_early, y_down)));
         assert!(bright(px(&buf, x_late, y_down)));
         // energies: low energy = bright
-        let energies: Vec<(u64, Vec<f32>)> = series.iter().map(|(t, v)| (*t, v.iter().map(|x| -x).collect())).collect();
-        let e = grid_heatmap_rgb(&energies, (-1.0, 1.0), GridValue::Energy, (-1.0, 1.0), &[], "", false).unwrap();
+        let energies: Vec<(u64, Vec<f32>)> = series
+            .iter()
+            .map(|(t, v)| (*t, v.iter().map(|x| -x).collect()))
+            .collect();
+        let e = grid_heatmap_rgb(
+            &energies,
+            (-1.0, 1.0),
+            GridValue::Energy,
+            (-1.0, 1.0),
+            &[],
+            "",
+            false,
+        )
+        .unwrap();
         assert_eq!(e, buf);
-        assert!(grid_heatmap_rgb(&[(0, vec![1.0])], (-1.0, 1.0), GridValue::Energy, (-1.0, 1.0), &[], "", false).is_err());
+        assert!(grid_heatmap_rgb(
+            &[(0, vec![1.0])],
+            (-1.0, 1.0),
+            GridValue::Energy,
+            (-1.0, 1.0),
+            &[],
+            "",
+            false
+        )
+        .is_err());
     }
 
     #[test]

@@ -108,11 +108,14 @@ fn check_topics(reader: &BagReader, opts: &EngineOptions) -> Result<(), ReplayEr
     Ok(())
 }
 
-/// Replays `slice` of the recording through the node core.
+/// Replays `slice` of the recording through the node core, with the
+/// perception half built by [`perception_from_params`] (loading the model is
+/// left to the caller so that replay time can be measured without it).
 /// `compute_clock` times each perception step (monotonic ns);
 /// `progress(done_ns, total_ns)` is called as recording time advances.
 pub fn replay_bag(
     reader: &BagReader,
+    perception: Perception,
     params: &Params,
     opts: &EngineOptions,
     slice: ReplaySlice,
@@ -120,7 +123,6 @@ pub fn replay_bag(
     mut progress: impl FnMut(u64, u64),
 ) -> Result<ReplayOutput, ReplayError> {
     check_topics(reader, opts)?;
-    let perception = perception_from_params(params)?;
     let bag_start = reader.start_time_ns();
     let bag_end = reader.end_time_ns();
     let start = bag_start.saturating_add(slice.start_offset_ns);
