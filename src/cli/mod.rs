@@ -24,7 +24,7 @@ enum Command {
     #[command(subcommand)]
     Synth(synth::SynthCommand),
     /// Replay a rosbag2 recording through the node core (simulated time) and report.
-    Replay(replay::ReplayArgs),
+    Replay(Box<replay::ReplayArgs>),
 }
 
 pub fn main() -> ExitCode {
@@ -33,7 +33,7 @@ pub fn main() -> ExitCode {
     let result: anyhow::Result<()> = match cli.command {
         Command::Info => info(),
         Command::Synth(cmd) => synth::run(cmd),
-        Command::Replay(args) => replay::run(args),
+        Command::Replay(args) => replay::run(*args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

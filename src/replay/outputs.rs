@@ -61,13 +61,18 @@ pub fn write_can_log(path: &Path, frames: &[TxFrame]) -> Result<(), OutputError>
     w.flush().map_err(io)
 }
 
-/// The per-frame values over the candidate grid for the heat map:
-/// probabilities / energies as the model gave them; an MDN's mixture
+/// The per-frame values over the candidate grid, for the heat map.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GridSeries {
+    /// (frame stamp, one value per grid point).
+    pub series: Vec<(u64, Vec<f32>)>,
+    pub grid: Grid,
+    pub kind: GridValue,
+}
+
+/// Probabilities / energies as the model gave them; an MDN's mixture
 /// density evaluated on `grid`. `None` for models without a distribution.
-pub fn grid_series(
-    out: &ReplayOutput,
-    grid: Grid,
-) -> Option<(Vec<(u64, Vec<f32>)>, Grid, GridValue)> {
+pub fn grid_series(out: &ReplayOutput, grid: Grid) -> Option<GridSeries> {
     let first = out.distributions.first()?;
     let (grid, kind) = match &first.distribution {
         CapturedDistribution::Grid { grid, kind, .. } => (
@@ -96,7 +101,7 @@ pub fn grid_series(
             (d.stamp_ns, values)
         })
         .collect();
-    Some((series, grid, kind))
+    Some(GridSeries { series, grid, kind })
 }
 
 /// Density of a Gaussian mixture at `x` (weights as the model gave them).
@@ -141,7 +146,7 @@ pub fn write_outputs(
         let p = dir.join("angles.png");
         plots::angles_png(&p, &records, title)?;
         files.push(p);
-        if let Some((series, grid, kind)) = grid_series(out, grid) {
+        if let Some(GridSeries { series, grid, kind }) = grid_series(out, grid) {
             let p = dir.join("grid_heatmap.png");
             plots::grid_heatmap_png(
                 &p,
