@@ -170,10 +170,46 @@ fn params(name: &str) -> Params {
     .unwrap()
 }
 
-fn replay(bag: &Path, params: &Params, opts: &EngineOptions, slice: ReplaySlice) -> ReplayOutput {
+fn replay_threads(
+    bag: &Path,
+    params: &Params,
+    opts: &EngineOptions,
+    slice: ReplaySlice,
+    threads: usize,
+) -> ReplayOutput {
     let reader = BagReader::open(bag).unwrap();
     let perception = perception_from_params(params).unwrap();
-    replay_bag(&reader, perception, params, opts, slice, || 0, |_, _| {}).unwrap()
+    let workers = (0..threads)
+        .map(|_| perception_from_params(params).unwrap())
+        .collect();
+    replay_bag(
+        &reader,
+        perception,
+        workers,
+        params,
+        opts,
+        slice,
+        &|| 0,
+        |_, _| {},
+    )
+    .unwrap()
+}
+
+/// Replays on the timeline thread and with two perception threads, checks
+/// that both give the same records and CAN frames, returns one.
+fn replay(bag: &Path, params: &Params, opts: &EngineOptions, slice: ReplaySlice) -> ReplayOutput {
+    let a = replay_threads(bag, params, opts, slice, 0);
+    let b = replay_threads(bag, params, opts, slice, 2);
+    assert_eq!(
+        a.frames, b.frames,
+        "records depend on the perception threads"
+    );
+    assert_eq!(
+        a.can_tx, b.can_tx,
+        "CAN frames depend on the perception threads"
+    );
+    assert_eq!(a.perception, b.perception);
+    a
 }
 
 fn replay_synthetic() -> &'static ReplayOutput {

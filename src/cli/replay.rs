@@ -78,6 +78,11 @@ struct CommonArgs {
     /// Do not draw the PNG plots.
     #[arg(long)]
     no_plots: bool,
+    /// Perception threads computing ahead of the timeline (each loads the
+    /// model); 0 = everything on the timeline thread. The outputs are the
+    /// same for any value. Default: the number of CPUs.
+    #[arg(long)]
+    threads: Option<usize>,
 }
 
 impl CommonArgs {
@@ -138,7 +143,7 @@ struct Done {
     load: Duration,
 }
 
-fn monotonic_ns() -> impl FnMut() -> u64 {
+fn monotonic_ns() -> impl Fn() -> u64 + Sync {
     let t0 = Instant::now();
     move || t0.elapsed().as_nanos() as u64
 }
@@ -154,6 +159,13 @@ fn replay_one(params_path: &Path, bag: &Path, out: &Path, common: &CommonArgs) -
     let load = Instant::now();
     let perception = perception_from_params(&params)
         .with_context(|| format!("loading the model of {}", params_path.display()))?;
+    let threads = common.threads.unwrap_or_else(|| {
+        std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
+    });
+    let workers = (0..threads)
+        .map(|_| perception_from_params(&params))
+        .collect::<Result<Vec<_>, _>>()
+        .context("loading the model for the perception threads")?;
     let load = load.elapsed();
     let bar = ProgressBar::new(1000);
     bar.set_style(
@@ -162,13 +174,15 @@ fn replay_one(params_path: &Path, bag: &Path, out: &Path, common: &CommonArgs) -
     );
     bar.set_prefix(name.clone());
     let started = Instant::now();
+    let clock = monotonic_ns();
     let output = replay_bag(
         &reader,
         perception,
+        workers,
         &params,
         &common.options(!common.no_plots),
         common.slice()?,
-        monotonic_ns(),
+        &clock,
         |done_ns, total_ns| {
             let frac = if total_ns == 0 {
                 1.0
@@ -336,12 +350,34 @@ fn rows(d: &[Done]) -> Vec<(&'static str, Vec<String>)> {
         ("compute p50 [ms]", col(&|d| ms(d.written.timing.p50_ns))),
         ("compute p99 [ms]", col(&|d| ms(d.written.timing.p99_ns))),
         ("compute max [ms]", col(&|d| ms(d.written.timing.max_ns))),
+        (
+            "  decode+preprocess p50 [ms]",
+            col(&|d| ms(stage_p50(d, 0))),
+        ),
+        ("  inference p50 [ms]", col(&|d| ms(stage_p50(d, 1)))),
+        (
+            "steps computed ahead",
+            col(&|d| d.output.counters.precomputed_steps.to_string()),
+        ),
         ("wall [s]", col(&|d| format!("{:.3}", d.wall.as_secs_f64()))),
         (
             "throughput [x real time]",
             col(&|d| num(d.written.timing.speedup(), 1)),
         ),
     ]
+}
+
+/// Median of one stage of the perception step (0: decode + pre-process, 1: inference).
+fn stage_p50(d: &Done, stage: usize) -> Option<u64> {
+    let mut v: Vec<u64> = d
+        .output
+        .frames
+        .iter()
+        .filter_map(|f| f.stage_ns)
+        .map(|(a, b)| if stage == 0 { a } else { b })
+        .collect();
+    v.sort_unstable();
+    v.get(v.len() / 2).copied()
 }
 
 fn print_table(d: &[Done]) {
@@ -385,7 +421,7 @@ fn print_summary(d: &Done) {
     }
     if let Some(x) = d.written.timing.speedup() {
         println!(
-            "throughput: {x:.1}x real time ({:.3} s of recording in {:.3} s; model loaded in {:.3} s before)",
+            "throughput: {x:.1}x real time ({:.3} s of recording in {:.3} s; models loaded in {:.3} s before)",
             d.output.span_ns() as f64 * 1e-9,
             d.wall.as_secs_f64(),
             d.load.as_secs_f64()

@@ -171,6 +171,8 @@ pub struct ReplayFrame {
     pub recorded_engaged: Option<bool>,
     /// Wall-clock time of `Perception::step` (varies per run; timing only).
     pub compute_ns: Option<u64>,
+    /// ... split into decode + pre-process and inference (timing only).
+    pub stage_ns: Option<(u64, u64)>,
 }
 
 /// A CAN frame the node sent, at its simulated time.
@@ -224,6 +226,26 @@ impl CapturedDistribution {
     }
 }
 
+/// A perception step computed ahead of the timeline (on another thread,
+/// by another [`Perception`] built from the same parameters, on the same
+/// frame and tick): see [`StepOracle`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct PrecomputedStep {
+    pub step: PerceptionStep,
+    pub distribution: Option<CapturedDistribution>,
+    pub compute_ns: u64,
+    pub stage_ns: Option<(u64, u64)>,
+}
+
+/// Supplies steps computed ahead. The engine asks at each tick for the
+/// frame it took (by log time and stamp); `None` makes it run its own
+/// [`Perception::step`]. An oracle may only answer with the result of
+/// `Perception::step(frame, tick_ns)` for exactly that frame and tick, so
+/// the records do not depend on whether or where a step was computed.
+pub trait StepOracle {
+    fn take(&mut self, log_ns: u64, stamp_ns: u64, tick_ns: u64) -> Option<PrecomputedStep>;
+}
+
 /// The distribution behind one used frame.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DistributionSample {
@@ -245,6 +267,8 @@ pub struct EngineCounters {
     /// Messages whose CDR or type did not decode (skipped, first error kept).
     pub bad_messages: u64,
     pub inference_ticks: u64,
+    /// Perception steps supplied by the [`StepOracle`] (computed ahead).
+    pub precomputed_steps: u64,
     pub control_timeouts: u64,
     pub stuck_deadlines: u64,
 }
@@ -277,8 +301,11 @@ impl ReplayOutput {
 
 /// The engine. Feed it the recording's messages in log-time order with
 /// [`ReplayEngine::handle_message`], then call [`ReplayEngine::finish`].
-pub struct ReplayEngine<C: FnMut() -> u64> {
+pub struct ReplayEngine<'o, C: FnMut() -> u64> {
     perception: Perception,
+    oracle: Option<Box<dyn StepOracle + 'o>>,
+    /// Counters of the steps the oracle supplied.
+    oracle_counters: PerceptionCounters,
     control: ControlCore,
     slot: FrameSlot,
     taken: Frame,
@@ -302,7 +329,7 @@ pub struct ReplayEngine<C: FnMut() -> u64> {
     first_bad: Option<String>,
 }
 
-impl<C: FnMut() -> u64> ReplayEngine<C> {
+impl<'o, C: FnMut() -> u64> ReplayEngine<'o, C> {
     /// An engine whose simulated time starts at `start_ns` (the first log
     /// time replayed). `compute_clock` is read around each perception step
     /// only (monotonic ns; the CLI passes the wall clock, tests a fake).
@@ -315,6 +342,8 @@ impl<C: FnMut() -> u64> ReplayEngine<C> {
     ) -> Self {
         Self {
             perception,
+            oracle: None,
+            oracle_counters: PerceptionCounters::default(),
             control: ControlCore::new(core, start_ns),
             slot: FrameSlot::default(),
             taken: Frame::default(),
@@ -337,6 +366,23 @@ impl<C: FnMut() -> u64> ReplayEngine<C> {
             first_bad: None,
             opts,
         }
+    }
+
+    /// Lets `oracle` supply perception steps computed ahead (see [`StepOracle`]).
+    pub fn set_oracle(&mut self, oracle: Box<dyn StepOracle + 'o>) {
+        self.oracle = Some(oracle);
+    }
+
+    /// The perception counters, including the steps the oracle supplied.
+    fn perception_counters(&self) -> PerceptionCounters {
+        let slot = self.slot.stats();
+        let mut c = self.perception.counters(slot.received, slot.not_newest);
+        let o = &self.oracle_counters;
+        c.dropped_stale += o.dropped_stale;
+        c.decode_errors += o.decode_errors;
+        c.inference_errors += o.inference_errors;
+        c.estimates += o.estimates;
+        c
     }
 
     /// The simulated time of the last event processed.
@@ -395,7 +441,7 @@ impl<C: FnMut() -> u64> ReplayEngine<C> {
         ReplayOutput {
             start_ns: self.start_ns,
             end_ns,
-            perception: self.perception.counters(slot.received, slot.not_newest),
+            perception: self.perception_counters(),
             slot,
             pacmod: self.control.pacmod().counters(),
             frames: self.frames,
@@ -457,22 +503,45 @@ impl<C: FnMut() -> u64> ReplayEngine<C> {
         let Some(idx) = self.pending.take() else {
             return;
         };
-        let capture = self.opts.capture_distributions;
-        let mut captured = None;
-        let c0 = (self.compute_clock)();
-        let step = self.perception.step(
-            &self.taken,
-            t,
-            || t,
-            |p| {
-                if capture {
-                    captured = CapturedDistribution::from_prediction(p);
+        let (log_ns, stamp_ns) = (self.frames[idx].log_ns, self.frames[idx].stamp_ns);
+        let pre = self
+            .oracle
+            .as_mut()
+            .and_then(|o| o.take(log_ns, stamp_ns, t));
+        let (step, captured, compute, stages) = match pre {
+            Some(mut p) => {
+                // The frame's identity is the engine's (slot sequence, receive time).
+                if let (PerceptionStep::Estimate(e), Some(meta)) = (&mut p.step, self.taken.meta) {
+                    e.frame_seq = meta.seq;
+                    e.frame_stamp_ns = meta.stamp_ns;
+                    e.frame_recv_ns = meta.recv_ns;
                 }
-            },
-        );
-        let c1 = (self.compute_clock)();
-        let slot = self.slot.stats();
-        let counters = self.perception.counters(slot.received, slot.not_newest);
+                self.counters.precomputed_steps += 1;
+                let c = &mut self.oracle_counters;
+                match p.step {
+                    PerceptionStep::Stale { .. } => c.dropped_stale += 1,
+                    PerceptionStep::Failed {
+                        failure: PerceptionFailure::Decode,
+                        ..
+                    } => c.decode_errors += 1,
+                    PerceptionStep::Failed { .. } => c.inference_errors += 1,
+                    PerceptionStep::Estimate(_) => c.estimates += 1,
+                }
+                (Some(p.step), p.distribution, p.compute_ns, p.stage_ns)
+            }
+            None => {
+                let capture = self.opts.capture_distributions;
+                let (step, captured, compute, stages) = perception_step(
+                    &mut self.perception,
+                    &self.taken,
+                    t,
+                    capture,
+                    &mut self.compute_clock,
+                );
+                (step, captured, compute, stages)
+            }
+        };
+        let counters = self.perception_counters();
         let rec = &mut self.frames[idx];
         rec.tick_ns = Some(t);
         // the slot's exposure time: the stamp, never later than the receive time
@@ -487,7 +556,7 @@ impl<C: FnMut() -> u64> ReplayEngine<C> {
                     PerceptionFailure::Decode => FrameStatus::DecodeError,
                     PerceptionFailure::Inference => FrameStatus::InferenceError,
                 };
-                rec.compute_ns = Some(c1.saturating_sub(c0));
+                rec.compute_ns = Some(compute);
                 let stamp = rec.stamp_ns;
                 self.control.handle_input(
                     ControlInput::PerceptionFailed {
@@ -500,7 +569,8 @@ impl<C: FnMut() -> u64> ReplayEngine<C> {
             Some(PerceptionStep::Estimate(e)) => {
                 rec.status = FrameStatus::Used;
                 rec.model_angle_rad = Some(e.model_angle_rad);
-                rec.compute_ns = Some(c1.saturating_sub(c0));
+                rec.compute_ns = Some(compute);
+                rec.stage_ns = stages;
                 if let Some(distribution) = captured {
                     self.distributions.push(DistributionSample {
                         frame: idx,
@@ -578,6 +648,7 @@ impl<C: FnMut() -> u64> ReplayEngine<C> {
             speed_m_s: None,
             recorded_engaged: None,
             compute_ns: None,
+            stage_ns: None,
         };
         let idx = self.frames.len();
         match kind {
@@ -649,4 +720,50 @@ impl<C: FnMut() -> u64> ReplayEngine<C> {
         }
         Ok(())
     }
+}
+
+/// One [`Perception::step`] at `tick_ns` with `compute_clock` read around
+/// it (and after each stage, on the side: the stage clock given to the step
+/// returns the tick). Returns the step, the captured distribution, the
+/// compute time and the (decode + pre-process, inference) split.
+pub fn perception_step(
+    perception: &mut Perception,
+    frame: &Frame,
+    tick_ns: u64,
+    capture: bool,
+    compute_clock: &mut impl FnMut() -> u64,
+) -> (
+    Option<PerceptionStep>,
+    Option<CapturedDistribution>,
+    u64,
+    Option<(u64, u64)>,
+) {
+    let mut captured = None;
+    let c0 = compute_clock();
+    let mut marks = [c0; 2];
+    let mut n_marks = 0;
+    let step = perception.step(
+        frame,
+        tick_ns,
+        || {
+            if let Some(m) = marks.get_mut(n_marks) {
+                *m = compute_clock();
+                n_marks += 1;
+            }
+            tick_ns
+        },
+        |p| {
+            if capture {
+                captured = CapturedDistribution::from_prediction(p);
+            }
+        },
+    );
+    let c1 = compute_clock();
+    let stages = (n_marks == 2).then(|| {
+        (
+            marks[0].saturating_sub(c0),
+            marks[1].saturating_sub(marks[0]),
+        )
+    });
+    (step, captured, c1.saturating_sub(c0), stages)
 }

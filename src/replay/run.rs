@@ -3,12 +3,21 @@
 //! the topics and the time slice, feeds the messages in log-time order and
 //! reports progress in recording time.
 
-use super::engine::{EngineOptions, ReplayEngine, ReplayOutput};
-use crate::bag::{BagError, BagReader, MessageFilter};
+use super::engine::{
+    perception_step, EngineOptions, PrecomputedStep, ReplayEngine, ReplayOutput, StepOracle,
+};
+use crate::bag::{self, BagError, BagMessage, BagReader, MessageFilter};
 use crate::config::Params;
 use crate::model::{ModelError, SteeringModel};
+use crate::msgs::{CompressedImage, Image, RosType};
 use crate::node::Perception;
+use crate::node::{CompressedCodec, Frame, FrameMeta, PayloadKind, RawEncoding};
 use crate::preprocess::Preprocessor;
+use std::cell::RefCell;
+use std::collections::{HashMap, HashSet, VecDeque};
+use std::rc::Rc;
+use std::sync::{mpsc, Arc, Mutex};
+use std::time::Duration;
 
 /// Which part of the recording to replay, relative to its first message.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -108,18 +117,33 @@ fn check_topics(reader: &BagReader, opts: &EngineOptions) -> Result<(), ReplayEr
     Ok(())
 }
 
-/// Replays `slice` of the recording through the node core, with the
-/// perception half built by [`perception_from_params`] (loading the model is
-/// left to the caller so that replay time can be measured without it).
+/// How far (log time) the reader runs ahead of the timeline, so that the
+/// frames the inference loop will take are known and computed in advance.
+const LOOKAHEAD_NS: u64 = 500_000_000;
+/// A worker result not arriving within this is computed on the timeline
+/// thread instead (a safety net; a step takes milliseconds).
+const RESULT_TIMEOUT: Duration = Duration::from_secs(30);
+
+/// Replays `slice` of the recording through the node core.
+///
+/// `perception` (built by [`perception_from_params`]; loading the model is
+/// left to the caller so that replay time can be measured without it) runs
+/// on the timeline. Each of `workers` (more perception halves from the same
+/// parameters) computes ahead, on its own thread, the steps of frames that
+/// the inference loop will certainly take (known from the times alone: see
+/// [`Planner`]); the timeline uses those results, which are the same
+/// `Perception::step` on the same frame and tick, so the outputs do not
+/// depend on the number of workers. No workers: everything on one thread.
 /// `compute_clock` times each perception step (monotonic ns);
 /// `progress(done_ns, total_ns)` is called as recording time advances.
 pub fn replay_bag(
     reader: &BagReader,
     perception: Perception,
+    workers: Vec<Perception>,
     params: &Params,
     opts: &EngineOptions,
     slice: ReplaySlice,
-    compute_clock: impl FnMut() -> u64,
+    compute_clock: &(dyn Fn() -> u64 + Sync),
     mut progress: impl FnMut(u64, u64),
 ) -> Result<ReplayOutput, ReplayError> {
     check_topics(reader, opts)?;
@@ -142,29 +166,256 @@ pub fn replay_bag(
     let filter = MessageFilter::all()
         .with_topics(opts.topics.all())
         .with_window(start, end_excl);
-    let mut engine = ReplayEngine::new(
-        perception,
-        &params.control_core(),
-        opts.clone(),
-        start,
-        compute_clock,
-    );
-    let mut last_log = start;
-    let mut n: u64 = 0;
-    for msg in reader.messages(&filter) {
-        let msg = msg?;
-        last_log = last_log.max(msg.log_time_ns);
-        engine.handle_message(&msg);
-        n += 1;
-        if n % 64 == 0 {
-            progress(last_log - start, total);
+    let core = params.control_core();
+    let clock = || compute_clock();
+    let mut engine = ReplayEngine::new(perception, &core, opts.clone(), start, clock);
+    let parallel = !workers.is_empty();
+    std::thread::scope(|scope| -> Result<ReplayOutput, ReplayError> {
+        let (job_tx, job_rx) = mpsc::channel::<Job>();
+        let (res_tx, res_rx) = mpsc::channel::<JobResult>();
+        let job_rx = Arc::new(Mutex::new(job_rx));
+        let capture = opts.capture_distributions;
+        for mut p in workers {
+            let (rx, tx) = (job_rx.clone(), res_tx.clone());
+            scope.spawn(move || loop {
+                let job = match rx.lock() {
+                    Ok(guard) => guard.recv(),
+                    Err(_) => return,
+                };
+                let Ok(job) = job else { return };
+                let frame = Frame {
+                    meta: Some(job.meta),
+                    data: job.data,
+                };
+                let mut clock = || compute_clock();
+                let (step, distribution, compute_ns, stage_ns) =
+                    perception_step(&mut p, &frame, job.tick_ns, capture, &mut clock);
+                let Some(step) = step else { continue };
+                let r = JobResult {
+                    key: job.key,
+                    tick_ns: job.tick_ns,
+                    step: PrecomputedStep {
+                        step,
+                        distribution,
+                        compute_ns,
+                        stage_ns,
+                    },
+                };
+                if tx.send(r).is_err() {
+                    return;
+                }
+            });
+        }
+        drop(res_tx);
+        let dispatched = Rc::new(RefCell::new(HashSet::new()));
+        let mut planner = Planner::new(opts, &core.node, job_tx, dispatched.clone());
+        if parallel {
+            engine.set_oracle(Box::new(ChannelOracle {
+                rx: res_rx,
+                ready: HashMap::new(),
+                dispatched,
+            }));
+        } else {
+            planner.disable();
+        }
+        let mut buf: VecDeque<BagMessage> = VecDeque::new();
+        let mut last_log = start;
+        let mut n: u64 = 0;
+        for msg in reader.messages(&filter) {
+            let msg = msg?;
+            last_log = last_log.max(msg.log_time_ns);
+            planner.observe(&msg);
+            buf.push_back(msg);
+            while buf
+                .front()
+                .is_some_and(|m| m.log_time_ns.saturating_add(LOOKAHEAD_NS) < last_log || !parallel)
+            {
+                if let Some(m) = buf.pop_front() {
+                    engine.handle_message(&m);
+                    n += 1;
+                    if n % 64 == 0 {
+                        progress(m.log_time_ns.saturating_sub(start), total);
+                    }
+                }
+            }
+        }
+        planner.flush();
+        for m in buf.drain(..) {
+            engine.handle_message(&m);
+        }
+        let end = match slice.duration_ns {
+            Some(_) => end_excl.saturating_sub(1),
+            None => last_log,
+        };
+        let out = engine.finish(end);
+        drop(planner); // closes the job channel: the workers end
+        progress(total, total);
+        Ok(out)
+    })
+}
+
+/// A camera frame identified by (log time, header stamp).
+type FrameKey = (u64, u64);
+
+struct Job {
+    key: FrameKey,
+    tick_ns: u64,
+    meta: FrameMeta,
+    data: Vec<u8>,
+}
+
+struct JobResult {
+    key: FrameKey,
+    tick_ns: u64,
+    step: PrecomputedStep,
+}
+
+/// Predicts from the message times alone which frames the inference loop
+/// will take and at which tick, with the engine's rules: ticks every period
+/// from the first frame that entered the slot; a tick takes the last frame
+/// that arrived since the previous tick (a frame at the tick's instant
+/// first). A frame is known to be taken once a message later than its tick
+/// was read. Frames that will be stale are left to the timeline (their step
+/// costs nothing). A wrong prediction only costs time: the engine computes
+/// any frame the oracle does not have, and ignores unused results.
+pub struct Planner {
+    enabled: bool,
+    camera: String,
+    period_ns: u64,
+    max_age_ns: u64,
+    t0: Option<u64>,
+    /// The latest frame of the current tick group: (tick index, job).
+    group: Option<(u64, Job)>,
+    jobs: mpsc::Sender<Job>,
+    dispatched: Rc<RefCell<HashSet<FrameKey>>>,
+}
+
+impl Planner {
+    fn new(
+        opts: &EngineOptions,
+        node: &crate::node::NodeParams,
+        jobs: mpsc::Sender<Job>,
+        dispatched: Rc<RefCell<HashSet<FrameKey>>>,
+    ) -> Self {
+        Self {
+            enabled: true,
+            camera: opts.topics.camera.clone(),
+            period_ns: node.inference_period_ns().max(1),
+            max_age_ns: node.max_frame_age_ns(),
+            t0: None,
+            group: None,
+            jobs,
+            dispatched,
         }
     }
-    let end = match slice.duration_ns {
-        Some(_) => end_excl.saturating_sub(1),
-        None => last_log,
-    };
-    let out = engine.finish(end);
-    progress(total, total);
-    Ok(out)
+
+    fn disable(&mut self) {
+        self.enabled = false;
+    }
+
+    fn tick_ns(&self, k: u64) -> u64 {
+        self.t0
+            .unwrap_or(0)
+            .saturating_add(k.saturating_mul(self.period_ns))
+    }
+
+    fn observe(&mut self, msg: &BagMessage) {
+        if !self.enabled {
+            return;
+        }
+        let t = msg.log_time_ns;
+        if let Some((k, _)) = &self.group {
+            if t > self.tick_ns(*k) {
+                self.flush();
+            }
+        }
+        if *msg.topic != *self.camera {
+            return;
+        }
+        let Some((stamp_ns, kind, data)) = camera_payload(msg) else {
+            return;
+        };
+        let t0 = *self.t0.get_or_insert(t);
+        let k = (t - t0).div_ceil(self.period_ns);
+        let job = Job {
+            key: (t, stamp_ns),
+            tick_ns: 0,
+            meta: FrameMeta {
+                seq: 0,
+                stamp_ns,
+                recv_ns: t,
+                exposure_ns: stamp_ns.min(t),
+                kind,
+            },
+            data,
+        };
+        self.group = Some((k, job));
+    }
+
+    /// Dispatches the pending group's frame (if it will not be stale).
+    fn flush(&mut self) {
+        if let Some((k, mut job)) = self.group.take() {
+            job.tick_ns = self.tick_ns(k);
+            if job.tick_ns.saturating_sub(job.meta.exposure_ns) <= self.max_age_ns {
+                self.dispatched.borrow_mut().insert(job.key);
+                if self.jobs.send(job).is_err() {
+                    self.enabled = false;
+                }
+            }
+        }
+    }
+}
+
+/// Header stamp, payload kind and bytes of a camera message the slot
+/// accepts (the same parsing as the engine's).
+fn camera_payload(msg: &BagMessage) -> Option<(u64, PayloadKind, Vec<u8>)> {
+    if *msg.ros_type == *CompressedImage::ros_type_name() {
+        let img: CompressedImage = bag::decode(msg).ok()?;
+        let codec = CompressedCodec::parse(&img.format)?;
+        Some((
+            img.header.stamp.to_ns(),
+            PayloadKind::Compressed { codec },
+            img.data,
+        ))
+    } else {
+        let img: Image = bag::decode(msg).ok()?;
+        let encoding = RawEncoding::parse(&img.encoding)?;
+        Some((
+            img.header.stamp.to_ns(),
+            PayloadKind::Raw {
+                width: img.width,
+                height: img.height,
+                step: img.step,
+                encoding,
+            },
+            img.data,
+        ))
+    }
+}
+
+/// The worker results, handed to the engine by frame and tick.
+struct ChannelOracle {
+    rx: mpsc::Receiver<JobResult>,
+    ready: HashMap<FrameKey, JobResult>,
+    dispatched: Rc<RefCell<HashSet<FrameKey>>>,
+}
+
+impl StepOracle for ChannelOracle {
+    fn take(&mut self, log_ns: u64, stamp_ns: u64, tick_ns: u64) -> Option<PrecomputedStep> {
+        let key = (log_ns, stamp_ns);
+        if !self.dispatched.borrow_mut().remove(&key) {
+            return None;
+        }
+        loop {
+            if let Some(r) = self.ready.remove(&key) {
+                return (r.tick_ns == tick_ns).then_some(r.step);
+            }
+            match self.rx.recv_timeout(RESULT_TIMEOUT) {
+                Ok(r) => {
+                    self.ready.insert(r.key, r);
+                }
+                Err(_) => return None,
+            }
+        }
+    }
 }
