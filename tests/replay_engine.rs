@@ -534,7 +534,10 @@ fn two_replays_of_the_demo_are_byte_identical() {
 fn demo_matches_the_committed_references() {
     let got = demo_files("regression", ReplaySlice::default());
     let refs = root().join("tests/data/demo/expected");
-    for (name, bytes) in got.iter().filter(|(n, _)| n != "can_tx.log") {
+    for (name, bytes) in got
+        .iter()
+        .filter(|(n, _)| n == "frames.csv" || n == "metrics.json")
+    {
         let want = std::fs::read(refs.join(name))
             .unwrap_or_else(|e| panic!("{}: {e}", refs.join(name).display()));
         if *bytes != want {

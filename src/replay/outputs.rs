@@ -1,13 +1,17 @@
 //! A [`ReplayOutput`] into the output folder: `frames.csv`, `metrics.json`,
 //! `timing.json` (through [`super::report`]), `can_tx.log` (every CAN frame
-//! the node would have sent, candump format at simulated time) and the PNG
-//! plots (through [`super::plots`]).
+//! the node would have sent, candump format at simulated time),
+//! `outputs.mcap` (steering commands and CAN frames for Foxglove, through
+//! [`super::mcap_out`]) and the PNG plots (through [`super::plots`]).
 
 use super::engine::{CapturedDistribution, ReplayOutput, TxFrame};
+use super::mcap_out::{McapOut, McapOutError, SteeringCommand};
 use super::plots::{self, GridValue, PlotError};
 use super::report::{self, FrameRecord, Metrics, ReportError, Timing};
 use crate::can::candump::format_line;
 use crate::model::{Grid, GridKind};
+use crate::msgs::{Header, Time};
+use crate::node::NodeOutput;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -21,6 +25,8 @@ pub enum OutputError {
     Report(#[from] ReportError),
     #[error(transparent)]
     Plot(#[from] PlotError),
+    #[error(transparent)]
+    Mcap(#[from] McapOutError),
     #[error("writing {path}: {source}")]
     Io {
         path: PathBuf,
@@ -59,6 +65,47 @@ pub fn write_can_log(path: &Path, frames: &[TxFrame]) -> Result<(), OutputError>
         writeln!(w, "{}", format_line(f.t_ns, CAN_TX_IFACE, &f.frame)).map_err(io)?;
     }
     w.flush().map_err(io)
+}
+
+/// Writes the node's outputs (steering commands, CAN frames sent) as an
+/// MCAP at simulated time, in time order (commands before the frames of
+/// the same instant).
+pub fn write_outputs_mcap(path: &Path, out: &ReplayOutput) -> Result<(), OutputError> {
+    let mut m = McapOut::create(path)?;
+    let mut seq = 0u64;
+    let cmds = out.outputs.iter().filter_map(|o| match &o.output {
+        NodeOutput::SteeringCommand(c) => Some((o.t_ns, c)),
+        _ => None,
+    });
+    let mut cmds = cmds.peekable();
+    for tx in &out.can_tx {
+        while let Some((t, c)) = cmds.next_if(|(t, _)| *t <= tx.t_ns) {
+            m.write_command(t, &command_msg(t, c, seq))?;
+            seq += 1;
+        }
+        m.write_can_tx(tx.t_ns, &tx.frame)?;
+    }
+    for (t, c) in cmds {
+        m.write_command(t, &command_msg(t, c, seq))?;
+        seq += 1;
+    }
+    m.finish()?;
+    Ok(())
+}
+
+fn command_msg(t_ns: u64, c: &crate::node::SteeringCommandOut, sequence: u64) -> SteeringCommand {
+    SteeringCommand {
+        header: Header {
+            stamp: Time::from_ns(c.stamp_ns),
+            frame_id: "camera".into(),
+        },
+        commanded_angle_rad: c.setpoint_rad,
+        model_angle_rad: c.model_angle_rad,
+        engaged: c.engaged,
+        limited: c.limited,
+        frame_age_s: t_ns.saturating_sub(c.stamp_ns) as f64 * 1e-9,
+        sequence,
+    }
 }
 
 /// The per-frame values over the candidate grid, for the heat map.
@@ -142,6 +189,9 @@ pub fn write_outputs(
     let can = dir.join("can_tx.log");
     write_can_log(&can, &out.can_tx)?;
     files.push(can);
+    let mcap = dir.join("outputs.mcap");
+    write_outputs_mcap(&mcap, out)?;
+    files.push(mcap);
     if plots_wanted {
         let p = dir.join("angles.png");
         plots::angles_png(&p, &records, title)?;
