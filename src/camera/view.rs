@@ -44,7 +44,7 @@ impl<'a> PixelView<'a> {
         rgb_offsets: [usize; 3],
         data: &'a [u8],
     ) -> Result<Self, FrameError> {
-        let row = width.checked_mul(bytes_per_pixel).unwrap_or(usize::MAX);
+        let row = width.saturating_mul(bytes_per_pixel);
         if stride < row || rgb_offsets.iter().any(|&o| o >= bytes_per_pixel) {
             return Err(FrameError::BadStep {
                 step: stride,
@@ -52,7 +52,7 @@ impl<'a> PixelView<'a> {
                 bytes_per_pixel,
             });
         }
-        let want = stride.checked_mul(height).unwrap_or(usize::MAX);
+        let want = stride.saturating_mul(height);
         if data.len() != want {
             return Err(FrameError::DataLength {
                 got: data.len(),

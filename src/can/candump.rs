@@ -118,7 +118,7 @@ fn parse_frame(s: &str) -> Result<LogKind, CandumpError> {
         });
     }
     if let Some(dlc) = rest.strip_prefix('R').or_else(|| rest.strip_prefix('r')) {
-        if !dlc.is_empty() && !(dlc.len() == 1 && dlc.bytes().all(|b| b.is_ascii_digit())) {
+        if !dlc.is_empty() && (dlc.len() != 1 || !dlc.bytes().all(|b| b.is_ascii_digit())) {
             return Err(CandumpError::Data(rest.to_string()));
         }
         return Ok(LogKind::Remote {

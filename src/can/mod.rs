@@ -6,10 +6,12 @@ pub mod bus;
 pub mod candump;
 pub mod clock;
 pub mod driver;
+pub mod endpoints;
 pub mod error_frame;
 pub mod frame;
 pub mod inproc;
 pub mod socketcan;
+pub mod traffic;
 
 pub use bus::{BusEvent, BusStatsSnapshot, CanBus, DownCause, SendError};
 pub use clock::{Clock, MonotonicClock, TokioClock};

@@ -24,15 +24,22 @@ use super::clock::{monotonic_ns, realtime_ns};
 use super::error_frame::{class, CanBusError, ErrorFrame};
 use super::frame::{CanFrame, TimedFrame};
 use socketcan::{
-    CanDataFrame, CanFrame as ScFrame, EmbeddedFrame, ExtendedId, Id, SocketOptions, StandardId,
+    CanDataFrame, CanFrame as ScFrame, EmbeddedFrame, ExtendedId, Id, Socket, SocketOptions,
+    StandardId,
 };
 use std::io;
 use std::sync::Arc;
 use std::time::{Duration, UNIX_EPOCH};
+use tokio::io::unix::AsyncFd;
+use tokio::io::Interest;
 use tokio::sync::mpsc;
 use tracing::{debug, info, warn};
 
-type AsyncSocket = socketcan::tokio::CanSocket;
+/// The crate's raw socket registered with tokio directly (not through
+/// `socketcan::tokio`, whose reads wait for READABLE only: a socket error
+/// such as ENETDOWN after `ip link set down` raises only EPOLLERR and would
+/// never wake them).
+type AsyncSocket = AsyncFd<socketcan::CanSocket>;
 
 /// Settings for [`SocketCanBus::open`].
 #[derive(Clone, Debug)]
@@ -165,7 +172,7 @@ impl Drop for SocketCanBus {
 
 fn open_socket(cfg: &SocketCanConfig) -> Result<AsyncSocket, SocketCanError> {
     let iface = &cfg.iface;
-    let sock = AsyncSocket::open(iface).map_err(|source| SocketCanError::Open {
+    let sock = socketcan::CanSocket::open(iface).map_err(|source| SocketCanError::Open {
         iface: iface.clone(),
         source,
     })?;
@@ -180,7 +187,21 @@ fn open_socket(cfg: &SocketCanConfig) -> Result<AsyncSocket, SocketCanError> {
         .map_err(conf("CAN_RAW_ERR_FILTER"))?;
     sock.set_recv_timestamp(true)
         .map_err(conf("SO_TIMESTAMPNS"))?;
-    Ok(sock)
+    sock.set_nonblocking(true).map_err(conf("O_NONBLOCK"))?;
+    // SAFETY: the CanSocket owns its fd; it is moved into the AsyncFd, which
+    // deregisters it before the socket (and its fd) is dropped, and nothing
+    // else closes or replaces that fd meanwhile.
+    unsafe {
+        AsyncFd::register_with_interest(
+            sock,
+            Interest::READABLE | Interest::WRITABLE | Interest::ERROR,
+        )
+    }
+    .map_err(|e| SocketCanError::Configure {
+        iface: iface.clone(),
+        what: "tokio registration",
+        source: e.into_parts().1,
+    })
 }
 
 /// Whether `iface` exists and has IFF_UP set (`/sys/class/net/IFACE/flags`).
@@ -259,7 +280,11 @@ fn mono_from_kernel(ts_real_ns: Option<u64>, stats: &BusStats) -> u64 {
 fn is_interface_gone(e: &io::Error) -> bool {
     matches!(
         e.raw_os_error(),
-        Some(libc::ENETDOWN) | Some(libc::ENODEV) | Some(libc::ENXIO) | Some(libc::EBADF)
+        Some(libc::ENETDOWN)
+            | Some(libc::ENODEV)
+            | Some(libc::ENXIO)
+            | Some(libc::EADDRNOTAVAIL)
+            | Some(libc::EBADF)
     )
 }
 
@@ -331,7 +356,7 @@ async fn serve(
     loop {
         tokio::select! {
             biased;
-            r = sock.read_frame_with_timestamps() => match r {
+            r = sock.async_io(Interest::READABLE | Interest::ERROR, |s| s.read_frame_with_timestamps()) => match r {
                 Ok((frame, ts)) => {
                     let ts_ns = ts.socket.and_then(|t| t.duration_since(UNIX_EPOCH).ok())
                         .map(|d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX));
@@ -386,15 +411,11 @@ async fn write(
         );
         return None;
     };
-    let mut r = sock.try_write_frame(ScFrame::Data(sf));
+    let mut r = sock.get_ref().write_frame(&sf);
     if matches!(&r, Err(e) if e.kind() == io::ErrorKind::WouldBlock) {
         // socket buffer full: wait briefly for room, a late command is useless
-        r = match tokio::time::timeout(
-            Duration::from_millis(5),
-            sock.write_frame(ScFrame::Data(sf)),
-        )
-        .await
-        {
+        let wait = sock.async_io(Interest::WRITABLE, |s| s.write_frame(&sf));
+        r = match tokio::time::timeout(Duration::from_millis(5), wait).await {
             Ok(r) => r,
             Err(_) => Err(io::Error::from_raw_os_error(libc::EAGAIN)),
         };

@@ -1,16 +1,28 @@
 //! Command-line interface: one file per subcommand.
 
 use clap::{Parser, Subcommand};
+
+mod infer;
+mod params;
+mod run;
 use std::process::ExitCode;
 
+mod can;
+mod pacmod_sim;
 mod replay;
 mod synth;
+mod trajectory;
 
 #[derive(Parser, Debug)]
 #[command(name = "e2e-steer", version, about = "End-to-end neural steering over PACMod 3", long_about = None)]
 struct Cli {
     /// Log filter (tracing EnvFilter syntax), e.g. `info` or `e2e_steer=debug`.
-    #[arg(long, global = true, env = "E2E_STEER_LOG", default_value = "info")]
+    #[arg(
+        long,
+        global = true,
+        env = "E2E_STEER_LOG",
+        default_value = "info,rustdds=warn,ros2_client=warn"
+    )]
     log: String,
     #[command(subcommand)]
     command: Command,
@@ -20,6 +32,20 @@ struct Cli {
 enum Command {
     /// Print what this build supports (ROS 2 distribution, DBC versions, formulations).
     Info,
+    /// CAN tools for the car: decode PACMod frames, check which reports arrive.
+    Can(can::CanArgs),
+    /// Run the simulated PACMod on a CAN interface (HIL, bench tests).
+    PacmodSim(pacmod_sim::PacmodSimArgs),
+    /// Expert trajectories: extract one from a rosbag2 recording, check a file.
+    #[command(subcommand)]
+    Trajectory(trajectory::TrajectoryCommand),
+    /// Run a model on JPEG/PNG frames; one JSON line per image.
+    Infer(infer::InferArgs),
+    /// The live node: camera -> model -> PACMod over SocketCAN (systemd runs this).
+    Run(run::RunArgs),
+    /// Parameters files: print the defaults, or check a file.
+    #[command(subcommand)]
+    Params(params::ParamsCommand),
     /// Synthetic camera frames from the procedural road renderer.
     #[command(subcommand)]
     Synth(synth::SynthCommand),
@@ -32,6 +58,12 @@ pub fn main() -> ExitCode {
     init_tracing(&cli.log);
     let result: anyhow::Result<()> = match cli.command {
         Command::Info => info(),
+        Command::Can(args) => can::run(args),
+        Command::PacmodSim(args) => pacmod_sim::run(args),
+        Command::Trajectory(cmd) => trajectory::run(cmd),
+        Command::Infer(args) => infer::run(&args),
+        Command::Run(args) => run::run(args),
+        Command::Params(cmd) => params::run(cmd),
         Command::Synth(cmd) => synth::run(cmd),
         Command::Replay(args) => replay::run(*args),
     };
