@@ -140,7 +140,20 @@ struct Done {
     written: Written,
     /// Replay alone (model loading excluded).
     wall: Duration,
+    /// CPU time of the replay, all threads.
+    cpu: Duration,
     load: Duration,
+}
+
+/// CPU time of the process so far (all threads, user + system), ns.
+fn cpu_ns() -> u64 {
+    // SAFETY: getrusage writes into the zeroed struct we own; no other effect.
+    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut ru) } != 0 {
+        return 0;
+    }
+    let tv = |t: libc::timeval| t.tv_sec as u64 * 1_000_000_000 + t.tv_usec as u64 * 1000;
+    tv(ru.ru_utime) + tv(ru.ru_stime)
 }
 
 fn monotonic_ns() -> impl Fn() -> u64 + Sync {
@@ -174,6 +187,7 @@ fn replay_one(params_path: &Path, bag: &Path, out: &Path, common: &CommonArgs) -
     );
     bar.set_prefix(name.clone());
     let started = Instant::now();
+    let cpu0 = cpu_ns();
     let clock = monotonic_ns();
     let output = replay_bag(
         &reader,
@@ -205,6 +219,7 @@ fn replay_one(params_path: &Path, bag: &Path, out: &Path, common: &CommonArgs) -
     )
     .with_context(|| format!("replaying {}", bag.display()))?;
     let wall = started.elapsed();
+    let cpu = Duration::from_nanos(cpu_ns().saturating_sub(cpu0));
     bar.finish_and_clear();
     let title = format!(
         "{} on {}",
@@ -229,6 +244,7 @@ fn replay_one(params_path: &Path, bag: &Path, out: &Path, common: &CommonArgs) -
         output,
         written,
         wall,
+        cpu,
         load,
     })
 }
@@ -421,9 +437,11 @@ fn print_summary(d: &Done) {
     }
     if let Some(x) = d.written.timing.speedup() {
         println!(
-            "throughput: {x:.1}x real time ({:.3} s of recording in {:.3} s; models loaded in {:.3} s before)",
+            "throughput: {x:.1}x real time ({:.3} s of recording in {:.3} s wall, {:.3} s CPU = {:.1}x real time per CPU second; models loaded in {:.3} s before)",
             d.output.span_ns() as f64 * 1e-9,
             d.wall.as_secs_f64(),
+            d.cpu.as_secs_f64(),
+            d.output.span_ns() as f64 * 1e-9 / d.cpu.as_secs_f64().max(1e-9),
             d.load.as_secs_f64()
         );
     }

@@ -331,11 +331,13 @@ pub struct ReplayEngine<'o, C: FnMut() -> u64> {
 
 impl<'o, C: FnMut() -> u64> ReplayEngine<'o, C> {
     /// An engine whose simulated time starts at `start_ns` (the first log
-    /// time replayed). `compute_clock` is read around each perception step
+    /// time replayed); `speed` is the longitudinal core, as the live node
+    /// builds it (`None` when `speed.enabled` is false). `compute_clock` is read around each perception step
     /// only (monotonic ns; the CLI passes the wall clock, tests a fake).
     pub fn new(
         perception: Perception,
         core: &ControlCoreParams,
+        speed: Option<crate::speed::SpeedCore>,
         opts: EngineOptions,
         start_ns: u64,
         compute_clock: C,
@@ -344,7 +346,7 @@ impl<'o, C: FnMut() -> u64> ReplayEngine<'o, C> {
             perception,
             oracle: None,
             oracle_counters: PerceptionCounters::default(),
-            control: ControlCore::new(core, start_ns),
+            control: ControlCore::new(core, speed, start_ns),
             slot: FrameSlot::default(),
             taken: Frame::default(),
             codec: Codec::new(core.pacmod.dbc_version),

@@ -15,6 +15,7 @@ use crate::node::{CompressedCodec, Frame, FrameMeta, PayloadKind, RawEncoding};
 use crate::preprocess::Preprocessor;
 use std::cell::RefCell;
 use std::collections::{HashMap, HashSet, VecDeque};
+use std::path::Path;
 use std::rc::Rc;
 use std::sync::{mpsc, Arc, Mutex};
 use std::time::Duration;
@@ -40,6 +41,8 @@ pub enum ReplayError {
     },
     #[error("pre-processor: {0}")]
     Preprocess(String),
+    #[error("speed: expert trajectory: {0}")]
+    Trajectory(String),
     #[error("{bag}: no camera topic {topic:?} (topics in the bag: {available})")]
     MissingCameraTopic {
         bag: String,
@@ -70,6 +73,19 @@ pub fn perception_from_params(params: &Params) -> Result<Perception, ReplayError
         source,
     })?;
     Ok(Perception::new(pre, model, params.node.max_frame_age_ns()))
+}
+
+/// The longitudinal core exactly as the live node builds it.
+pub fn speed_from_params(params: &Params) -> Result<Option<crate::speed::SpeedCore>, ReplayError> {
+    if !params.speed.enabled {
+        return Ok(None);
+    }
+    let file = params.speed.trajectory_file.clone().unwrap_or_default();
+    let traj = crate::speed::Trajectory::from_csv_path(Path::new(&file), params.speed.min_points)
+        .map_err(|e| ReplayError::Trajectory(e.to_string()))?;
+    crate::speed::SpeedCore::new(params.speed.clone(), &traj)
+        .map(Some)
+        .map_err(|e| ReplayError::Trajectory(e.to_string()))
 }
 
 /// Checks that the topics exist with types the engine reads.
@@ -168,7 +184,8 @@ pub fn replay_bag(
         .with_window(start, end_excl);
     let core = params.control_core();
     let clock = || compute_clock();
-    let mut engine = ReplayEngine::new(perception, &core, opts.clone(), start, clock);
+    let speed = speed_from_params(params)?;
+    let mut engine = ReplayEngine::new(perception, &core, speed, opts.clone(), start, clock);
     let parallel = !workers.is_empty();
     std::thread::scope(|scope| -> Result<ReplayOutput, ReplayError> {
         let (job_tx, job_rx) = mpsc::channel::<Job>();
