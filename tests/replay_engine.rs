@@ -17,8 +17,7 @@ use e2e_steer::pacmod::{
 };
 use e2e_steer::replay::outputs::write_outputs;
 use e2e_steer::replay::{
-    perception_from_params, replay_bag, EngineOptions, FrameStatus, ReplayOutput, ReplaySlice,
-    Topics,
+    replay_bag, EngineOptions, FrameStatus, PerceptionHalves, ReplayOutput, ReplaySlice, Topics,
 };
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};

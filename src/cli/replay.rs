@@ -15,7 +15,7 @@ use e2e_steer::config::Params;
 use e2e_steer::replay::engine::{DEFAULT_CAMERA_TOPIC, DEFAULT_CAN_TOPIC, DEFAULT_POSE_TOPIC};
 use e2e_steer::replay::outputs::{write_outputs, Written};
 use e2e_steer::replay::{
-    perception_from_params, replay_bag, EngineOptions, ReplayOutput, ReplaySlice, Topics,
+    replay_bag, EngineOptions, PerceptionHalves, ReplayOutput, ReplaySlice, Topics,
 };
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
@@ -170,15 +170,11 @@ fn replay_one(params_path: &Path, bag: &Path, out: &Path, common: &CommonArgs) -
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "model".into());
     let load = Instant::now();
-    let perception = perception_from_params(&params)
-        .with_context(|| format!("loading the model of {}", params_path.display()))?;
     let threads = common.threads.unwrap_or_else(|| {
         std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
     });
-    let workers = (0..threads)
-        .map(|_| perception_from_params(&params))
-        .collect::<Result<Vec<_>, _>>()
-        .context("loading the model for the perception threads")?;
+    let perception = PerceptionHalves::from_params(&params, threads)
+        .with_context(|| format!("loading the model of {}", params_path.display()))?;
     let load = load.elapsed();
     let bar = ProgressBar::new(1000);
     bar.set_style(
@@ -192,7 +188,6 @@ fn replay_one(params_path: &Path, bag: &Path, out: &Path, common: &CommonArgs) -
     let output = replay_bag(
         &reader,
         perception,
-        workers,
         &params,
         &common.options(!common.no_plots),
         common.slice()?,

@@ -533,14 +533,14 @@ impl<'o, C: FnMut() -> u64> ReplayEngine<'o, C> {
             }
             None => {
                 let capture = self.opts.capture_distributions;
-                let (step, captured, compute, stages) = perception_step(
+                let r = perception_step(
                     &mut self.perception,
                     &self.taken,
                     t,
                     capture,
                     &mut self.compute_clock,
                 );
-                (step, captured, compute, stages)
+                (r.step, r.distribution, r.compute_ns, r.stage_ns)
             }
         };
         let counters = self.perception_counters();
@@ -734,12 +734,7 @@ pub fn perception_step(
     tick_ns: u64,
     capture: bool,
     compute_clock: &mut impl FnMut() -> u64,
-) -> (
-    Option<PerceptionStep>,
-    Option<CapturedDistribution>,
-    u64,
-    Option<(u64, u64)>,
-) {
+) -> StepTimed {
     let mut captured = None;
     let c0 = compute_clock();
     let mut marks = [c0; 2];
@@ -767,5 +762,21 @@ pub fn perception_step(
             marks[1].saturating_sub(marks[0]),
         )
     });
-    (step, captured, c1.saturating_sub(c0), stages)
+    StepTimed {
+        step,
+        distribution: captured,
+        compute_ns: c1.saturating_sub(c0),
+        stage_ns: stages,
+    }
+}
+
+/// What [`perception_step`] returns.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepTimed {
+    pub step: Option<PerceptionStep>,
+    pub distribution: Option<CapturedDistribution>,
+    /// Wall time of the whole step, ns.
+    pub compute_ns: u64,
+    /// (decode + pre-process, inference) wall time, ns, when both ran.
+    pub stage_ns: Option<(u64, u64)>,
 }

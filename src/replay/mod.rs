@@ -25,4 +25,4 @@ pub use engine::{
     EngineOptions, FrameStatus, ReplayEngine, ReplayFrame, ReplayOutput, Topics, TxFrame,
 };
 pub use report::{write_reports, FrameRecord, Metrics, Timing};
-pub use run::{perception_from_params, replay_bag, ReplayError, ReplaySlice};
+pub use run::{perception_from_params, replay_bag, PerceptionHalves, ReplayError, ReplaySlice};

@@ -75,6 +75,25 @@ pub fn perception_from_params(params: &Params) -> Result<Perception, ReplayError
     Ok(Perception::new(pre, model, params.node.max_frame_age_ns()))
 }
 
+/// The perception half on the timeline, and those of the threads that
+/// compute ahead (none: everything on the timeline thread).
+pub struct PerceptionHalves {
+    pub timeline: Perception,
+    pub workers: Vec<Perception>,
+}
+
+impl PerceptionHalves {
+    /// Loads the model `1 + threads` times.
+    pub fn from_params(params: &Params, threads: usize) -> Result<Self, ReplayError> {
+        Ok(Self {
+            timeline: perception_from_params(params)?,
+            workers: (0..threads)
+                .map(|_| perception_from_params(params))
+                .collect::<Result<_, _>>()?,
+        })
+    }
+}
+
 /// The longitudinal core exactly as the live node builds it.
 pub fn speed_from_params(params: &Params) -> Result<Option<crate::speed::SpeedCore>, ReplayError> {
     if !params.speed.enabled {
@@ -142,10 +161,10 @@ const RESULT_TIMEOUT: Duration = Duration::from_secs(30);
 
 /// Replays `slice` of the recording through the node core.
 ///
-/// `perception` (built by [`perception_from_params`]; loading the model is
-/// left to the caller so that replay time can be measured without it) runs
-/// on the timeline. Each of `workers` (more perception halves from the same
-/// parameters) computes ahead, on its own thread, the steps of frames that
+/// `perception.timeline` (built by [`perception_from_params`]; loading the
+/// model is left to the caller so that replay time can be measured without
+/// it) runs on the timeline. Each of `perception.workers` (more perception
+/// halves from the same parameters) computes ahead, on its own thread, the steps of frames that
 /// the inference loop will certainly take (known from the times alone: see
 /// [`Planner`]); the timeline uses those results, which are the same
 /// `Perception::step` on the same frame and tick, so the outputs do not
@@ -154,8 +173,7 @@ const RESULT_TIMEOUT: Duration = Duration::from_secs(30);
 /// `progress(done_ns, total_ns)` is called as recording time advances.
 pub fn replay_bag(
     reader: &BagReader,
-    perception: Perception,
-    workers: Vec<Perception>,
+    perception: PerceptionHalves,
     params: &Params,
     opts: &EngineOptions,
     slice: ReplaySlice,
@@ -163,6 +181,10 @@ pub fn replay_bag(
     mut progress: impl FnMut(u64, u64),
 ) -> Result<ReplayOutput, ReplayError> {
     check_topics(reader, opts)?;
+    let PerceptionHalves {
+        timeline: perception,
+        workers,
+    } = perception;
     let bag_start = reader.start_time_ns();
     let bag_end = reader.end_time_ns();
     let start = bag_start.saturating_add(slice.start_offset_ns);
@@ -205,17 +227,16 @@ pub fn replay_bag(
                     data: job.data,
                 };
                 let mut clock = || compute_clock();
-                let (step, distribution, compute_ns, stage_ns) =
-                    perception_step(&mut p, &frame, job.tick_ns, capture, &mut clock);
-                let Some(step) = step else { continue };
+                let r = perception_step(&mut p, &frame, job.tick_ns, capture, &mut clock);
+                let Some(step) = r.step else { continue };
                 let r = JobResult {
                     key: job.key,
                     tick_ns: job.tick_ns,
                     step: PrecomputedStep {
                         step,
-                        distribution,
-                        compute_ns,
-                        stage_ns,
+                        distribution: r.distribution,
+                        compute_ns: r.compute_ns,
+                        stage_ns: r.stage_ns,
                     },
                 };
                 if tx.send(r).is_err() {
