@@ -177,21 +177,8 @@ fn replay_threads(
     threads: usize,
 ) -> ReplayOutput {
     let reader = BagReader::open(bag).unwrap();
-    let perception = perception_from_params(params).unwrap();
-    let workers = (0..threads)
-        .map(|_| perception_from_params(params).unwrap())
-        .collect();
-    replay_bag(
-        &reader,
-        perception,
-        workers,
-        params,
-        opts,
-        slice,
-        &|| 0,
-        |_, _| {},
-    )
-    .unwrap()
+    let perception = PerceptionHalves::from_params(params, threads).unwrap();
+    replay_bag(&reader, perception, params, opts, slice, &|| 0, |_, _| {}).unwrap()
 }
 
 /// Replays on the timeline thread and with two perception threads, checks
