@@ -9,6 +9,7 @@ use std::process::ExitCode;
 
 mod can;
 mod pacmod_sim;
+mod replay;
 mod synth;
 mod trajectory;
 
@@ -48,6 +49,8 @@ enum Command {
     /// Synthetic camera frames from the procedural road renderer.
     #[command(subcommand)]
     Synth(synth::SynthCommand),
+    /// Replay a rosbag2 recording through the node core (simulated time) and report.
+    Replay(Box<replay::ReplayArgs>),
 }
 
 pub fn main() -> ExitCode {
@@ -62,6 +65,7 @@ pub fn main() -> ExitCode {
         Command::Run(args) => run::run(args),
         Command::Params(cmd) => params::run(cmd),
         Command::Synth(cmd) => synth::run(cmd),
+        Command::Replay(args) => replay::run(*args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
