@@ -9,14 +9,20 @@ use std::process::ExitCode;
 
 mod can;
 mod pacmod_sim;
-mod trajectory;
+mod replay;
 mod synth;
+mod trajectory;
 
 #[derive(Parser, Debug)]
 #[command(name = "e2e-steer", version, about = "End-to-end neural steering over PACMod 3", long_about = None)]
 struct Cli {
     /// Log filter (tracing EnvFilter syntax), e.g. `info` or `e2e_steer=debug`.
-    #[arg(long, global = true, env = "E2E_STEER_LOG", default_value = "info,rustdds=warn,ros2_client=warn")]
+    #[arg(
+        long,
+        global = true,
+        env = "E2E_STEER_LOG",
+        default_value = "info,rustdds=warn,ros2_client=warn"
+    )]
     log: String,
     #[command(subcommand)]
     command: Command,
@@ -43,6 +49,8 @@ enum Command {
     /// Synthetic camera frames from the procedural road renderer.
     #[command(subcommand)]
     Synth(synth::SynthCommand),
+    /// Replay a rosbag2 recording through the node core (simulated time) and report.
+    Replay(Box<replay::ReplayArgs>),
 }
 
 pub fn main() -> ExitCode {
@@ -57,6 +65,7 @@ pub fn main() -> ExitCode {
         Command::Run(args) => run::run(args),
         Command::Params(cmd) => params::run(cmd),
         Command::Synth(cmd) => synth::run(cmd),
+        Command::Replay(args) => replay::run(*args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -87,6 +96,9 @@ fn info() -> anyhow::Result<()> {
         serde_json::json!({
             "version": env!("CARGO_PKG_VERSION"),
             "ros2_distribution": distro,
+            "pacmod_dbc_versions": ["3.4"],
+            "model_formulations": ["steering", "regression", "classification", "mdn", "ebm"],
+            "jpeg_decoders": ["turbojpeg_crop", "turbojpeg", "turbojpeg_crop_half", "turbojpeg_crop_quarter", "zune"],
         })
     );
     Ok(())
