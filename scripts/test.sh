@@ -32,4 +32,7 @@ scripts/vm-tests.sh
 step "ROS 2 interop with Cyclone DDS (loopback-only network namespace)"
 scripts/ros-interop.sh
 
+step "live node end to end: e2e-steer run --sim-pacmod vs Cyclone DDS (loopback-only network namespace)"
+scripts/node-e2e.sh
+
 step "done"
