@@ -3,7 +3,8 @@
 # Debian machine (apt packages, the Python reference-tool venv) and runs
 # every test: unit and integration tests (against onnxruntime, OpenCV,
 # cantools, rosbags), the SocketCAN tests inside a qemu VM with vcan, and
-# the DDS interop tests inside a loopback-only network namespace.
+# the DDS interop tests and the live node end to end (scripts/node-e2e.sh)
+# inside a loopback-only network namespace.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"

@@ -66,7 +66,12 @@ const LOADED_TIMEOUT_MS: u64 = 400;
 fn require_loopback_only_netns() {
     let mut ifaces: Vec<String> = std::fs::read_dir("/sys/class/net")
         .expect("read /sys/class/net")
-        .map(|e| e.expect("dir entry").file_name().to_string_lossy().into_owned())
+        .map(|e| {
+            e.expect("dir entry")
+                .file_name()
+                .to_string_lossy()
+                .into_owned()
+        })
         .collect();
     ifaces.sort();
     assert_eq!(
@@ -96,7 +101,11 @@ fn python() -> PathBuf {
          e.g. E2E_STEER_PYTHON=.venv/bin/python",
     );
     let p = PathBuf::from(p);
-    assert!(p.exists(), "E2E_STEER_PYTHON={} does not exist", p.display());
+    assert!(
+        p.exists(),
+        "E2E_STEER_PYTHON={} does not exist",
+        p.display()
+    );
     p
 }
 
@@ -125,7 +134,10 @@ impl Proc {
             .env("ROS_DOMAIN_ID", DOMAIN)
             .env(
                 "CYCLONEDDS_URI",
-                format!("file://{}", repo().join("tools/cyclonedds-lo.xml").display()),
+                format!(
+                    "file://{}",
+                    repo().join("tools/cyclonedds-lo.xml").display()
+                ),
             )
             .stdout(Stdio::piped())
             .stderr(std::fs::File::create(stderr).expect("peer stderr file"))
@@ -161,7 +173,11 @@ impl Proc {
             if let Some(st) = self.child.try_wait().expect("wait") {
                 return st.code().unwrap_or(-1);
             }
-            assert!(Instant::now() < deadline, "{} did not finish in {timeout:?}", self.name);
+            assert!(
+                Instant::now() < deadline,
+                "{} did not finish in {timeout:?}",
+                self.name
+            );
             std::thread::sleep(Duration::from_millis(20));
         }
     }
@@ -200,7 +216,10 @@ fn params_file(dir: &Path) -> (PathBuf, PathBuf) {
     let text = std::fs::read_to_string(&sim).expect("launch-configs/sim.yaml");
     let mut doc: serde_yaml_ng::Value = serde_yaml_ng::from_str(&text).expect("sim.yaml is YAML");
     let p = &mut doc["e2e_steer"]["ros__parameters"];
-    let model = p["model"]["path"].as_str().expect("sim.yaml: model.path").to_string();
+    let model = p["model"]["path"]
+        .as_str()
+        .expect("sim.yaml: model.path")
+        .to_string();
     let model = repo().join("launch-configs").join(model);
     assert!(model.exists(), "model {} missing", model.display());
     p["model"]["path"] = serde_yaml_ng::Value::String(model.display().to_string());
@@ -360,13 +379,26 @@ fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one
         .stderr(std::fs::File::create(&node_log).expect("node log file"))
         .spawn()
         .expect("start e2e-steer run");
-    let mut node = Proc { child: node_child, name: "e2e-steer run" };
+    let mut node = Proc {
+        child: node_child,
+        name: "e2e-steer run",
+    };
     let deadline = Instant::now() + Duration::from_secs(60);
-    while !std::fs::read_to_string(&node_log).unwrap_or_default().contains("e2e_steer running") {
+    while !std::fs::read_to_string(&node_log)
+        .unwrap_or_default()
+        .contains("e2e_steer running")
+    {
         if let Some(st) = node.child.try_wait().expect("wait node") {
-            panic!("e2e-steer run exited ({st}) before running:\n{}", tail(&node_log, 30));
+            panic!(
+                "e2e-steer run exited ({st}) before running:\n{}",
+                tail(&node_log, 30)
+            );
         }
-        assert!(Instant::now() < deadline, "node not running after 60 s:\n{}", tail(&node_log, 30));
+        assert!(
+            Instant::now() < deadline,
+            "node not running after 60 s:\n{}",
+            tail(&node_log, 30)
+        );
         std::thread::sleep(Duration::from_millis(50));
     }
 
@@ -391,7 +423,13 @@ fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one
     let sent_path = d.join("sent.jsonl");
     let images: Vec<String> = FRAMES
         .iter()
-        .map(|f| repo().join("tests/data/frames").join(f).display().to_string())
+        .map(|f| {
+            repo()
+                .join("tests/data/frames")
+                .join(f)
+                .display()
+                .to_string()
+        })
         .collect();
     let mut pub_args: Vec<String> = vec!["publish".into(), "--images".into()];
     pub_args.extend(images);
@@ -456,20 +494,36 @@ fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one
             .filter(|s| s["topic"] == topic)
             .map(|s| i64_of(&s["send_unix_ns"]))
             .collect();
-        *v.get(nth).unwrap_or_else(|| panic!("manifest: no {topic} #{nth}"))
+        *v.get(nth)
+            .unwrap_or_else(|| panic!("manifest: no {topic} #{nth}"))
     };
     let engage_1_ns = send_of(params.io.engage_topic.as_str(), 0);
     let engage_2_ns = send_of(params.io.engage_topic.as_str(), 1);
     let torque_ns = send_of("/pacmod_sim/driver_torque", 0);
     let stale_sent = frames.iter().filter(|f| f.stale).count();
-    let bursts: HashSet<usize> = frames.iter().filter(|f| f.stale).map(|f| f.i / STALE_EVERY).collect();
+    let bursts: HashSet<usize> = frames
+        .iter()
+        .filter(|f| f.stale)
+        .map(|f| f.i / STALE_EVERY)
+        .collect();
     assert_eq!(i64_of(&summary["frames_sent"]) as usize, frames.len());
     assert_eq!(i64_of(&summary["stale_sent"]) as usize, stale_sent);
-    assert!(!frames.last().expect("frames sent").stale, "the camera must stop on fresh frames");
+    assert!(
+        !frames.last().expect("frames sent").stale,
+        "the camera must stop on fresh frames"
+    );
     let first_send = frames[0].send_ns;
     let last_send = frames.last().expect("frames").send_ns;
-    let fresh: HashMap<i64, &Frame> = frames.iter().filter(|f| !f.stale).map(|f| (f.stamp_ns, f)).collect();
-    let stale_stamps: HashSet<i64> = frames.iter().filter(|f| f.stale).map(|f| f.stamp_ns).collect();
+    let fresh: HashMap<i64, &Frame> = frames
+        .iter()
+        .filter(|f| !f.stale)
+        .map(|f| (f.stamp_ns, f))
+        .collect();
+    let stale_stamps: HashSet<i64> = frames
+        .iter()
+        .filter(|f| f.stale)
+        .map(|f| f.stamp_ns)
+        .collect();
 
     // Let diagnostics after the camera stop arrive, then stop the node
     // (SIGTERM: orderly shutdown, report on stdout) and the subscriber.
@@ -485,7 +539,10 @@ fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one
         if n >= 1 {
             break;
         }
-        assert!(Instant::now() < deadline, "no /diagnostics 1.5 s after the camera stop");
+        assert!(
+            Instant::now() < deadline,
+            "no /diagnostics 1.5 s after the camera stop"
+        );
         std::thread::sleep(Duration::from_millis(100));
     }
     node.terminate();
@@ -502,7 +559,11 @@ fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one
         .unwrap_or_else(|e| panic!("run report {report:?}: {e}"));
     std::thread::sleep(Duration::from_millis(300));
     sub.terminate();
-    assert_eq!(sub.wait_exit(Duration::from_secs(20)), 0, "subscriber failed");
+    assert_eq!(
+        sub.wait_exit(Duration::from_secs(20)),
+        0,
+        "subscriber failed"
+    );
     let got = read_jsonl(&got);
     let logs = log_lines(&node_log);
 
@@ -520,15 +581,33 @@ fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one
         .collect();
     assert!(!cmds.is_empty(), "no /e2e_steer/steering_cmd received");
     for (n, c) in cmds.iter().enumerate() {
-        assert_eq!(c.seq, n as i64 + 1, "steering_cmd sequence: every command received, in order");
-        assert!(!stale_stamps.contains(&c.stamp_ns), "command #{} steered on a stale frame", c.seq);
-        let f = fresh
-            .get(&c.stamp_ns)
-            .unwrap_or_else(|| panic!("command #{} stamp {} is no frame that was sent", c.seq, c.stamp_ns));
-        assert!(c.recv_ns > f.send_ns, "command #{} received before its frame was sent", c.seq);
+        assert_eq!(
+            c.seq,
+            n as i64 + 1,
+            "steering_cmd sequence: every command received, in order"
+        );
+        assert!(
+            !stale_stamps.contains(&c.stamp_ns),
+            "command #{} steered on a stale frame",
+            c.seq
+        );
+        let f = fresh.get(&c.stamp_ns).unwrap_or_else(|| {
+            panic!(
+                "command #{} stamp {} is no frame that was sent",
+                c.seq, c.stamp_ns
+            )
+        });
+        assert!(
+            c.recv_ns > f.send_ns,
+            "command #{} received before its frame was sent",
+            c.seq
+        );
     }
     for w in cmds.windows(2) {
-        assert!(w[1].stamp_ns > w[0].stamp_ns, "commands follow newer frames, one per frame at most");
+        assert!(
+            w[1].stamp_ns > w[0].stamp_ns,
+            "commands follow newer frames, one per frame at most"
+        );
     }
     let mut angle_of: BTreeMap<usize, f64> = BTreeMap::new();
     for c in &cmds {
@@ -542,7 +621,10 @@ fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one
         );
     }
     let distinct: HashSet<u64> = angle_of.values().map(|a| a.to_bits()).collect();
-    assert!(distinct.len() >= 2, "the model angle does not depend on the image: {angle_of:?}");
+    assert!(
+        distinct.len() >= 2,
+        "the model angle does not depend on the image: {angle_of:?}"
+    );
     let span_s = (last_send - first_send) as f64 * 1e-9;
     let expected = span_s * infer_hz;
     let n_cmds = cmds.len() as f64;
@@ -564,7 +646,11 @@ fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one
         cmds.iter().all(|c| c.recv_ns <= last_send + 1_000 * MS),
         "steering_cmd went on more than 1 s after the camera stopped"
     );
-    assert_eq!(i64_of(&report["commands_published"]), cmds.len() as i64, "run report vs received");
+    assert_eq!(
+        i64_of(&report["commands_published"]),
+        cmds.len() as i64,
+        "run report vs received"
+    );
 
     // ------------------------------------------------------- diagnostics
     let diags: Vec<Diag> = got
@@ -583,13 +669,23 @@ fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one
                     )
                 })
                 .collect();
-            Diag { stamp_ns: stamp_ns(&g["msg"]["header"]), v }
+            Diag {
+                stamp_ns: stamp_ns(&g["msg"]["header"]),
+                v,
+            }
         })
         .collect();
-    assert!(diags.len() >= 5, "only {} /diagnostics received", diags.len());
+    assert!(
+        diags.len() >= 5,
+        "only {} /diagnostics received",
+        diags.len()
+    );
     let last = diags.last().expect("diagnostics");
     for w in diags.windows(2) {
-        assert!(w[1].n("dropped_stale") >= w[0].n("dropped_stale"), "dropped_stale is a counter");
+        assert!(
+            w[1].n("dropped_stale") >= w[0].n("dropped_stale"),
+            "dropped_stale is a counter"
+        );
     }
     let received = last.n("frames_received");
     let dropped_stale = last.n("dropped_stale");
@@ -601,7 +697,11 @@ fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one
     );
     assert_eq!(last.n("decode_errors"), 0);
     assert_eq!(last.n("inference_errors"), 0);
-    assert_eq!(estimates, cmds.len() as i64, "every estimate became one steering_cmd");
+    assert_eq!(
+        estimates,
+        cmds.len() as i64,
+        "every estimate became one steering_cmd"
+    );
     assert_eq!(
         received,
         last.n("dropped_not_newest") + dropped_stale + estimates,
@@ -634,12 +734,21 @@ fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one
         .into_iter()
         .filter(|(t, _)| *t > engage_2_ns)
         .collect();
-    assert_eq!(stops.len(), 1, "one disengagement after the camera stop: {stops:?}");
+    assert_eq!(
+        stops.len(),
+        1,
+        "one disengagement after the camera stop: {stops:?}"
+    );
     let (t_stop, line) = &stops[0];
-    assert!(line.contains("cause=Requested(CameraTimeout)"), "disengage cause: {line}");
     assert!(
-        logs.iter().any(|(t, l)| l.contains("node core disengages cause=CameraTimeout")
-            && (*t - t_stop).abs() < 100 * MS),
+        line.contains("cause=Requested(CameraTimeout)"),
+        "disengage cause: {line}"
+    );
+    assert!(
+        logs.iter().any(
+            |(t, l)| l.contains("node core disengages cause=CameraTimeout")
+                && (*t - t_stop).abs() < 100 * MS
+        ),
         "the node's watchdog logs the camera timeout"
     );
     let delay = t_stop - last_send;
@@ -665,17 +774,31 @@ fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one
             && g.state() == "engaged"),
         "/diagnostics never showed engaged before the camera stop"
     );
-    let after: Vec<&Diag> = diags.iter().filter(|g| g.stamp_ns > t_stop + 50 * MS).collect();
+    let after: Vec<&Diag> = diags
+        .iter()
+        .filter(|g| g.stamp_ns > t_stop + 50 * MS)
+        .collect();
     assert!(!after.is_empty(), "no /diagnostics after the disengagement");
     assert!(
         after.iter().all(|g| g.state() != "engaged"),
         "/diagnostics shows engaged after the camera stopped"
     );
-    assert_eq!(last.n("watchdog_trips"), 1, "one watchdog trip (the camera stop)");
+    assert_eq!(
+        last.n("watchdog_trips"),
+        1,
+        "one watchdog trip (the camera stop)"
+    );
 
     // ----------------------------------------------------- intervention
-    let ints: Vec<&Value> = got.iter().filter(|g| g["topic"] == "/e2e_steer/interventions").collect();
-    assert_eq!(ints.len(), 1, "one /e2e_steer/interventions message for one torque: {ints:?}");
+    let ints: Vec<&Value> = got
+        .iter()
+        .filter(|g| g["topic"] == "/e2e_steer/interventions")
+        .collect();
+    assert_eq!(
+        ints.len(),
+        1,
+        "one /e2e_steer/interventions message for one torque: {ints:?}"
+    );
     let im = &ints[0]["msg"];
     let t_int = stamp_ns(&im["header"]);
     // Steering torque is CAUSE_STEERING (1), or CAUSE_SYSTEM (4) when the
@@ -683,27 +806,45 @@ fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one
     // node before the STEERING_AUX_RPT showing the torque (then raw_torque
     // is the last torque seen, 0): a known attribution race, see the report.
     let cause = i64_of(&im["cause"]);
-    assert!(cause == 1 || cause == 4, "cause CAUSE_STEERING or CAUSE_SYSTEM: {im}");
+    assert!(
+        cause == 1 || cause == 4,
+        "cause CAUSE_STEERING or CAUSE_SYSTEM: {im}"
+    );
     if cause == 1 {
         assert_eq!(f64_of(&im["raw_torque"]), TORQUE_RAW, "{im}");
     }
-    println!("intervention cause {cause}, raw_torque {}", im["raw_torque"]);
+    println!(
+        "intervention cause {cause}, raw_torque {}",
+        im["raw_torque"]
+    );
     assert!(
         t_int > torque_ns && t_int < torque_ns + 1_000 * MS,
         "intervention {:.1} ms after the torque was sent",
         (t_int - torque_ns) as f64 / 1e6
     );
-    println!("torque sent -> intervention: {:.1} ms", (t_int - torque_ns) as f64 / 1e6);
+    println!(
+        "torque sent -> intervention: {:.1} ms",
+        (t_int - torque_ns) as f64 / 1e6
+    );
     let x_m = f64_of(&im["x_m"]);
     assert!(
-        poses.iter().any(|(st, x)| *st >= torque_ns - 500 * MS && *st <= t_int && *x == x_m),
+        poses
+            .iter()
+            .any(|(st, x)| *st >= torque_ns - 500 * MS && *st <= t_int && *x == x_m),
         "intervention x_m {x_m} is none of the poses sent in the 0.5 s before it"
     );
     let lines = read_jsonl(&ilog);
-    assert_eq!(lines.len(), 1, "one line in the intervention log: {lines:?}");
+    assert_eq!(
+        lines.len(),
+        1,
+        "one line in the intervention log: {lines:?}"
+    );
     let rec = &lines[0];
     assert_eq!(f64_of(&rec["raw_torque"]), f64_of(&im["raw_torque"]));
-    assert_eq!(f64_of(&rec["commanded_angle_rad"]), f64_of(&im["commanded_angle_rad"]));
+    assert_eq!(
+        f64_of(&rec["commanded_angle_rad"]),
+        f64_of(&im["commanded_angle_rad"])
+    );
     assert_eq!(f64_of(&rec["position_x_m"]), x_m);
     assert_eq!(i64_of(&report["interventions"]), 1);
     assert_eq!(last.n("interventions"), 1);
@@ -711,7 +852,10 @@ fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one
     assert_eq!(overrides.len(), 1, "one override: {overrides:?}");
     assert!(overrides[0].0 > torque_ns && overrides[0].0 < engage_2_ns);
     // Engaged flags of the commands around the takeover.
-    let engaged_in = |a: i64, b: i64| cmds.iter().filter(move |c| c.stamp_ns > a && c.stamp_ns < b);
+    let engaged_in = |a: i64, b: i64| {
+        cmds.iter()
+            .filter(move |c| c.stamp_ns > a && c.stamp_ns < b)
+    };
     assert!(
         engaged_in(engage_1_ns + 500 * MS, torque_ns).any(|c| c.engaged),
         "no engaged command after the first engage"
