@@ -5,7 +5,6 @@
 
 use crate::can::clock::monotonic_ns;
 use crate::can::{BusEvent, BusStatsSnapshot, CanBus, CanFrame, SendError, TimedFrame};
-use std::future::Future;
 use std::sync::mpsc::SyncSender;
 
 /// Direction of a tapped frame.
@@ -41,14 +40,12 @@ impl<B: CanBus> CanBus for TapBus<B> {
         r
     }
 
-    fn recv(&mut self) -> impl Future<Output = Option<BusEvent>> + Send {
-        async move {
-            let ev = self.inner.recv().await;
-            if let (Some(BusEvent::Frame(tf)), Some(tap)) = (&ev, &self.tap) {
-                let _ = tap.try_send((TapDir::Rx, *tf));
-            }
-            ev
+    async fn recv(&mut self) -> Option<BusEvent> {
+        let ev = self.inner.recv().await;
+        if let (Some(BusEvent::Frame(tf)), Some(tap)) = (&ev, &self.tap) {
+            let _ = tap.try_send((TapDir::Rx, *tf));
         }
+        ev
     }
 
     fn stats(&self) -> BusStatsSnapshot {

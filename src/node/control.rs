@@ -420,6 +420,9 @@ impl Endpoint for ControlCore {
 
     fn handle_frame(&mut self, frame: &TimedFrame, now_ns: u64) {
         self.rx_frames += 1;
+        // The node's own watchdogs first, so that a silent camera is reported
+        // as such even when a report is what wakes the loop up.
+        self.check_watchdog(now_ns);
         self.pacmod.handle_frame(&frame.frame, now_ns);
         if frame.frame.id == VEHICLE_SPEED_RPT_ID {
             if let (Some(speed), Ok(Message::VehicleSpeedRpt(r))) = (
