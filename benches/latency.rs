@@ -1,7 +1,8 @@
 //! p50 / p99 latency of JPEG 1920x1208 -> angle, one thread, per model file
 //! and per JPEG decoder (the targets: p50 <= 5 ms, p99 <= 8 ms).
 //! Run: `cargo bench --bench latency` (env LATENCY_ITERS, default 300).
-//! Prints one JSON object per line.
+//! Prints one JSON object per line: wall-time p50/p99 and process-CPU-time
+//! p50/p99 (`cpu_*`, insensitive to other processes on a shared machine).
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -16,14 +17,29 @@ fn pct(sorted: &[f64], p: f64) -> f64 {
     sorted[i]
 }
 
-fn summary(label: &str, what: &str, mut us: Vec<f64>) {
+/// Process CPU time in microseconds (all threads of the process): what a
+/// stage costs, insensitive to other processes sharing the cores.
+fn cpu_us() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec.
+    unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts) };
+    ts.tv_sec as f64 * 1e6 + ts.tv_nsec as f64 / 1e3
+}
+
+/// `us`: wall time, `cpu`: process CPU time, both microseconds.
+fn summary(label: &str, what: &str, mut us: Vec<f64>, mut cpu: Vec<f64>) {
     us.sort_by(f64::total_cmp);
+    cpu.sort_by(f64::total_cmp);
     println!(
         "{}",
         serde_json::json!({
             "bench": what, "name": label, "n": us.len(),
             "p50_ms": pct(&us, 0.5) / 1e3, "p99_ms": pct(&us, 0.99) / 1e3,
             "mean_ms": us.iter().sum::<f64>() / us.len() as f64 / 1e3,
+            "cpu_p50_ms": pct(&cpu, 0.5) / 1e3, "cpu_p99_ms": pct(&cpu, 0.99) / 1e3,
         })
     );
 }
@@ -46,15 +62,16 @@ fn main() {
             ..PreprocessParams::default()
         };
         let mut pre = Preprocessor::new(&params).expect("preprocessor");
-        let mut us = Vec::with_capacity(iters);
+        let (mut us, mut cpu) = (Vec::with_capacity(iters), Vec::with_capacity(iters));
         for i in 0..iters + 10 {
-            let t = Instant::now();
+            let (c, t) = (cpu_us(), Instant::now());
             pre.process_jpeg(&frames[i % frames.len()]).expect("decode");
             if i >= 10 {
                 us.push(t.elapsed().as_secs_f64() * 1e6);
+                cpu.push(cpu_us() - c);
             }
         }
-        summary(kind.name(), "jpeg_to_tensor", us);
+        summary(kind.name(), "jpeg_to_tensor", us, cpu);
     }
 
     let mut files: Vec<_> = std::fs::read_dir(root.join("launch-configs"))
@@ -77,18 +94,21 @@ fn main() {
         let mut pre = Preprocessor::new(&params.preprocess).expect("preprocessor");
         let mut model = SteeringModel::load(&params.model).expect("model");
         let (mut total, mut infer) = (Vec::with_capacity(iters), Vec::with_capacity(iters));
+        let (mut cpu_total, mut cpu_infer) = (Vec::with_capacity(iters), Vec::with_capacity(iters));
         for i in 0..iters + 10 {
-            let t0 = Instant::now();
+            let (c0, t0) = (cpu_us(), Instant::now());
             let tensor = pre.process_jpeg(&frames[i % frames.len()]).expect("decode");
-            let t1 = Instant::now();
+            let (c1, t1) = (cpu_us(), Instant::now());
             model.infer(tensor).expect("infer");
-            let t2 = Instant::now();
+            let (c2, t2) = (cpu_us(), Instant::now());
             if i >= 10 {
                 total.push((t2 - t0).as_secs_f64() * 1e6);
                 infer.push((t2 - t1).as_secs_f64() * 1e6);
+                cpu_total.push(c2 - c0);
+                cpu_infer.push(c2 - c1);
             }
         }
-        summary(&name, "inference", infer);
-        summary(&name, "jpeg_to_angle", total);
+        summary(&name, "inference", infer, cpu_infer);
+        summary(&name, "jpeg_to_angle", total, cpu_total);
     }
 }

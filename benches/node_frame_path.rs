@@ -479,7 +479,7 @@ fn run_one(root: &Path, name: &str, o: &Opts) -> serde_json::Value {
         "can_rx_frames": diag.map(|d| d.can_rx_frames),
         "engaged_at_s": engaged_at,
         "engaged_at_end": engaged_end,
-        "sim_steering_enabled": sim.steering_enabled(),
+        "sim_enable_edges": sim.counters().enable_edges,
         "transitions": transitions,
         "watchdog_trips": diag.map(|d| d.watchdog_trips),
         "latency": {

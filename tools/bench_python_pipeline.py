@@ -9,8 +9,9 @@ Per iteration (frames cycled, JPEG bytes preloaded in memory, as they arrive
 in a CompressedImage message): cv2.imdecode (BGR) -> cv2.cvtColor to RGB ->
 crop rows 520..864, cols 300..1620 -> cv2.resize to 264x68 INTER_LINEAR ->
 float32 /255 -> NCHW -> onnxruntime (CPUExecutionProvider). Decode +
-pre-process and inference are timed separately and together
-(time.perf_counter_ns). cv2.setNumThreads(threads), ORT
+pre-process and inference are timed separately and together, in wall time
+(time.perf_counter_ns) and in process CPU time (time.process_time_ns, the
+cpu_* fields: what the pipeline costs when other processes share the cores). cv2.setNumThreads(threads), ORT
 intra_op_num_threads=threads, inter_op_num_threads=1.
 
 Prints one JSON line per model:
@@ -61,21 +62,29 @@ def main() -> int:
         so.inter_op_num_threads = 1
         sess = ort.InferenceSession(path, so, providers=["CPUExecutionProvider"])
         pre, inf, tot = [], [], []
+        cpu_pre, cpu_inf, cpu_tot = [], [], []
         for i in range(a.warmup + a.iters):
-            t0 = time.perf_counter_ns()
+            c0, t0 = time.process_time_ns(), time.perf_counter_ns()
             x = preprocess(frames[i % len(frames)])
-            t1 = time.perf_counter_ns()
+            c1, t1 = time.process_time_ns(), time.perf_counter_ns()
             sess.run(None, {"x": x})
-            t2 = time.perf_counter_ns()
+            c2, t2 = time.process_time_ns(), time.perf_counter_ns()
             if i >= a.warmup:
                 pre.append(t1 - t0)
                 inf.append(t2 - t1)
                 tot.append(t2 - t0)
+                cpu_pre.append(c1 - c0)
+                cpu_inf.append(c2 - c1)
+                cpu_tot.append(c2 - c0)
         print(json.dumps({
             "model": os.path.basename(path), "threads": a.threads, "iters": a.iters,
             "decode_preprocess_ms": {"p50": pct(pre, 50), "p99": pct(pre, 99)},
             "inference_ms": {"p50": pct(inf, 50), "p99": pct(inf, 99)},
             "total_ms": {"p50": pct(tot, 50), "p99": pct(tot, 99)},
+            # process CPU time (all threads): insensitive to other processes on a shared machine
+            "cpu_decode_preprocess_ms": {"p50": pct(cpu_pre, 50), "p99": pct(cpu_pre, 99)},
+            "cpu_inference_ms": {"p50": pct(cpu_inf, 50), "p99": pct(cpu_inf, 99)},
+            "cpu_total_ms": {"p50": pct(cpu_tot, 50), "p99": pct(cpu_tot, 99)},
             "onnxruntime": ort.__version__, "opencv": cv2.__version__, "machine": platform.machine(),
         }), flush=True)
     return 0
