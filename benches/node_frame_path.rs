@@ -30,7 +30,9 @@ use std::time::Duration;
 use e2e_steer::can::clock::{monotonic_ns, realtime_ns, Clock, MonotonicClock};
 use e2e_steer::can::driver::{drive, DriveIo, Endpoint};
 use e2e_steer::can::endpoints::SimInput;
-use e2e_steer::can::{BusEvent, BusStatsSnapshot, CanBus, CanFrame, InProcHub, SendError, TimedFrame};
+use e2e_steer::can::{
+    BusEvent, BusStatsSnapshot, CanBus, CanFrame, InProcHub, SendError, TimedFrame,
+};
 use e2e_steer::config::Params;
 use e2e_steer::live::camera::SharedSlot;
 use e2e_steer::live::inference;
@@ -168,7 +170,11 @@ fn rss_bytes() -> u64 {
     };
     std::fs::read_to_string("/proc/self/statm")
         .ok()
-        .and_then(|s| s.split_whitespace().nth(1).and_then(|v| v.parse::<u64>().ok()))
+        .and_then(|s| {
+            s.split_whitespace()
+                .nth(1)
+                .and_then(|v| v.parse::<u64>().ok())
+        })
         .map_or(0, |pages| pages * page)
 }
 
@@ -325,7 +331,13 @@ fn run_one(root: &Path, name: &str, o: &Opts) -> serde_json::Value {
                     let recv_ns = monotonic_ns();
                     let stamp_ns = realtime_ns();
                     if let Ok(mut slot) = shared.slot.lock() {
-                        slot.put(stamp_ns, recv_ns, 0, kind, &frames[i as usize % frames.len()]);
+                        slot.put(
+                            stamp_ns,
+                            recv_ns,
+                            0,
+                            kind,
+                            &frames[i as usize % frames.len()],
+                        );
                     }
                     shared.fresh.notify_one();
                     let _ = tx.try_send(ControlInput::FrameSeen { recv_ns });
@@ -340,8 +352,11 @@ fn run_one(root: &Path, name: &str, o: &Opts) -> serde_json::Value {
     let last_diag = Arc::new(Mutex::new(None));
     let commands = Arc::new(AtomicU64::new(0));
     let out_task = {
-        let (engaged, last_diag, commands) =
-            (Arc::clone(&engaged), Arc::clone(&last_diag), Arc::clone(&commands));
+        let (engaged, last_diag, commands) = (
+            Arc::clone(&engaged),
+            Arc::clone(&last_diag),
+            Arc::clone(&commands),
+        );
         rt.spawn(async move {
             let mut transitions = Vec::new();
             while let Some(o) = out_rx.recv().await {
@@ -385,7 +400,9 @@ fn run_one(root: &Path, name: &str, o: &Opts) -> serde_json::Value {
             loop {
                 tokio::time::sleep_until(
                     tokio::time::Instant::now()
-                        + Duration::from_nanos((t_start + (k + 1) * 1_000_000_000).saturating_sub(monotonic_ns())),
+                        + Duration::from_nanos(
+                            (t_start + (k + 1) * 1_000_000_000).saturating_sub(monotonic_ns()),
+                        ),
                 )
                 .await;
                 k += 1;
@@ -458,10 +475,7 @@ fn run_one(root: &Path, name: &str, o: &Opts) -> serde_json::Value {
     let rss_max = rss.iter().map(|r| r.1).max().unwrap_or(0);
     let rss_end = rss.last().map_or(0, |r| r.1);
     // growth: after 5 s of warm-up to the end
-    let rss_5s = rss
-        .iter()
-        .find(|r| r.0 >= 5.0)
-        .map_or(rss_loaded, |r| r.1);
+    let rss_5s = rss.iter().find(|r| r.0 >= 5.0).map_or(rss_loaded, |r| r.1);
     let slot = shared.slot.lock().map(|s| s.stats()).ok();
     let summary = serde_json::json!({
         "summary": true,
@@ -515,7 +529,10 @@ fn run_one(root: &Path, name: &str, o: &Opts) -> serde_json::Value {
         "model {name}: {:.0} s, camera {} Hz, inference {} Hz",
         o.secs, o.camera_hz, o.infer_hz
     );
-    println!("  {:<34} {:>6} {:>8} {:>8} {:>8}", "stage", "n", "p50 ms", "p99 ms", "max ms");
+    println!(
+        "  {:<34} {:>6} {:>8} {:>8} {:>8}",
+        "stage", "n", "p50 ms", "p99 ms", "max ms"
+    );
     row("received -> pre-processed", &s.recv_to_pre);
     row("pre-processed -> inferred", &s.pre_to_inf);
     row("inferred -> command latched", &s.inf_to_latched);
