@@ -12,7 +12,6 @@
 
 use crate::can::CanFrame;
 use crate::msgs::{cdr, CanFrameMsg, Header, Time};
-use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::io::{BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};
@@ -22,27 +21,8 @@ pub const STEERING_CMD_TOPIC: &str = "/e2e_steer/steering_cmd";
 /// Topic of the CAN frames sent.
 pub const CAN_TX_TOPIC: &str = "/e2e_steer/can_tx";
 
-/// `e2e_steer_msgs/SteeringCommand`, field for field as
-/// `launch-configs/e2e_steer_msgs/msg/SteeringCommand.msg` of the ROS
-/// adapter (CDR depends on the order). Defined here until that type is on
-/// main; then this becomes `pub use crate::msgs::SteeringCommand`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct SteeringCommand {
-    /// Stamp = the source camera image's stamp; frame_id = its frame.
-    pub header: Header,
-    /// After sign/offset, smoothing and the safety gate, rad (+ = left).
-    pub commanded_angle_rad: f64,
-    /// The model's raw decoded output, rad.
-    pub model_angle_rad: f64,
-    /// PACMod steering enabled when the command was latched.
-    pub engaged: bool,
-    /// The safety gate changed the value (clamp or rate limit).
-    pub limited: bool,
-    /// Latch time minus the image stamp, s.
-    pub frame_age_s: f64,
-    /// Inference counter.
-    pub sequence: u64,
-}
+/// The node's `e2e_steer_msgs/SteeringCommand` (the ROS adapter's type).
+pub use crate::msgs::SteeringCommand;
 
 const SEP: &str =
     "================================================================================\n";
