@@ -21,6 +21,10 @@ export E2E_STEER_PYTHON="$root/.venv/bin/python"
 step "models are reproducible (tools/export_models.py --check)"
 "$E2E_STEER_PYTHON" tools/export_models.py --check
 
+step "cargo fmt --check, cargo clippy -D warnings"
+cargo fmt --all -- --check
+cargo clippy --locked --all-targets -- -D warnings
+
 step "cargo test (unit + integration: onnxruntime, OpenCV, cantools, rosbags)"
 cargo test --locked
 
