@@ -30,6 +30,9 @@
 //! that has only `lo`; outside one it fails before starting anything. Without
 //! Python (`E2E_STEER_PYTHON`) it fails too.
 
+mod dds_common;
+
+use dds_common::{cyclone_peer, repo, require_loopback_only_netns};
 use serde_json::Value;
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::io::{BufRead, BufReader, Read};
@@ -61,25 +64,8 @@ const MS: i64 = 1_000_000;
 /// Setpoint and stall timeouts of the test (see `params_file`), ms.
 const LOADED_TIMEOUT_MS: u64 = 400;
 
-/// Panics unless this process is in a network namespace whose only
-/// interface is `lo`.
-fn require_loopback_only_netns() {
-    let mut ifaces: Vec<String> = std::fs::read_dir("/sys/class/net")
-        .expect("read /sys/class/net")
-        .map(|e| {
-            e.expect("dir entry")
-                .file_name()
-                .to_string_lossy()
-                .into_owned()
-        })
-        .collect();
-    ifaces.sort();
-    assert_eq!(
-        ifaces,
-        vec!["lo".to_string()],
-        "node_e2e starts DDS and must run in a network namespace with only `lo` \
-         (found {ifaces:?}); run it with scripts/node-e2e.sh"
-    );
+fn guard() {
+    require_loopback_only_netns("node_e2e", "scripts/node-e2e.sh");
 }
 
 #[test]
@@ -89,28 +75,10 @@ fn node_e2e_refuses_to_run_on_a_host_network() {
         .map(|d| d.count())
         .unwrap_or(0);
     if ifaces > 1 {
-        assert!(std::panic::catch_unwind(require_loopback_only_netns).is_err());
+        assert!(std::panic::catch_unwind(guard).is_err());
     } else {
-        require_loopback_only_netns();
+        guard();
     }
-}
-
-fn python() -> PathBuf {
-    let p = std::env::var_os("E2E_STEER_PYTHON").expect(
-        "E2E_STEER_PYTHON is not set: it must name a Python with cyclonedds (tools/requirements.txt), \
-         e.g. E2E_STEER_PYTHON=.venv/bin/python",
-    );
-    let p = PathBuf::from(p);
-    assert!(
-        p.exists(),
-        "E2E_STEER_PYTHON={} does not exist",
-        p.display()
-    );
-    p
-}
-
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
 /// A child process, killed on drop (a failing assertion never leaves it).
@@ -128,17 +96,8 @@ impl Drop for Proc {
 
 impl Proc {
     fn peer(name: &'static str, args: &[String], stderr: &Path) -> Proc {
-        let child = Command::new(python())
-            .arg(repo().join("tools/cyclone_peer.py"))
-            .args(args)
+        let child = cyclone_peer(args)
             .env("ROS_DOMAIN_ID", DOMAIN)
-            .env(
-                "CYCLONEDDS_URI",
-                format!(
-                    "file://{}",
-                    repo().join("tools/cyclonedds-lo.xml").display()
-                ),
-            )
             .stdout(Stdio::piped())
             .stderr(std::fs::File::create(stderr).expect("peer stderr file"))
             .spawn()
@@ -348,7 +307,7 @@ impl Diag {
 #[test]
 #[ignore = "starts DDS: run in a loopback-only netns via scripts/node-e2e.sh"]
 fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one_intervention() {
-    require_loopback_only_netns();
+    guard();
     let t_start = Instant::now();
     let dir = tempfile::tempdir().expect("tempdir");
     let d = dir.path();

@@ -15,6 +15,9 @@
 //! fail too. Both sides are also restricted to loopback (RustDDS
 //! `with_only_networks([127.0.0.1])`, Cyclone `tools/cyclonedds-lo.xml`).
 
+mod dds_common;
+
+use dds_common::{cyclone_peer, require_loopback_only_netns};
 use e2e_steer::msgs::{
     Bool, CompressedImage, DiagnosticArray, DiagnosticStatus, Header, Intervention, KeyValue,
     PoseStamped, SteeringCommand, Time,
@@ -22,53 +25,14 @@ use e2e_steer::msgs::{
 use e2e_steer::ros::{qos, wall_clock_ns, RosEnv, RosNode, RxInfo};
 use serde_json::Value;
 use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::path::Path;
+use std::process::{Child, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 const CAMERA: &str = "/interfacea/link2/image/compressed";
 const POSE: &str = "/current_pose";
 const ENGAGE: &str = "/e2e_steer/engage";
-
-/// Panics unless this process is in a network namespace whose only
-/// interface is `lo`.
-fn require_loopback_only_netns() {
-    let mut ifaces: Vec<String> = std::fs::read_dir("/sys/class/net")
-        .expect("read /sys/class/net")
-        .map(|e| {
-            e.expect("dir entry")
-                .file_name()
-                .to_string_lossy()
-                .into_owned()
-        })
-        .collect();
-    ifaces.sort();
-    assert_eq!(
-        ifaces,
-        vec!["lo".to_string()],
-        "ros_interop starts DDS and must run in a network namespace with only `lo` \
-         (found {ifaces:?}); run it with scripts/ros-interop.sh"
-    );
-}
-
-fn python() -> PathBuf {
-    let p = std::env::var_os("E2E_STEER_PYTHON").expect(
-        "E2E_STEER_PYTHON is not set: it must name a Python with cyclonedds (tools/requirements.txt), \
-         e.g. E2E_STEER_PYTHON=.venv/bin/python",
-    );
-    let p = PathBuf::from(p);
-    assert!(
-        p.exists(),
-        "E2E_STEER_PYTHON={} does not exist",
-        p.display()
-    );
-    p
-}
-
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
 
 /// A child process killed on drop (so a failing assertion never leaves it).
 struct Peer(Child);
@@ -82,16 +46,7 @@ impl Drop for Peer {
 
 impl Peer {
     fn spawn(args: &[&str]) -> Peer {
-        let child = Command::new(python())
-            .arg(repo().join("tools/cyclone_peer.py"))
-            .args(args)
-            .env(
-                "CYCLONEDDS_URI",
-                format!(
-                    "file://{}",
-                    repo().join("tools/cyclonedds-lo.xml").display()
-                ),
-            )
+        let child = cyclone_peer(args)
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit())
             .spawn()
@@ -147,7 +102,7 @@ fn stamp_ns(t: &Time) -> i64 {
 #[test]
 #[ignore = "starts DDS: run in a loopback-only netns via scripts/ros-interop.sh"]
 fn cyclone_publishes_image_pose_engage_rust_receives_exact_values() {
-    require_loopback_only_netns();
+    require_loopback_only_netns("ros_interop", "scripts/ros-interop.sh");
     let dir = tempfile::tempdir().expect("tempdir");
     let frames_dir = dir.path().join("frames");
     let manifest = dir.path().join("sent.jsonl");
@@ -389,7 +344,7 @@ fn header_of(v: &Value) -> Header {
 #[test]
 #[ignore = "starts DDS: run in a loopback-only netns via scripts/ros-interop.sh"]
 fn rust_publishes_steering_cmd_diagnostics_interventions_cyclone_receives_exact_values() {
-    require_loopback_only_netns();
+    require_loopback_only_netns("ros_interop", "scripts/ros-interop.sh");
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("got.jsonl");
     let n_cmd = 60u64;
@@ -569,9 +524,12 @@ fn interop_tests_refuse_to_run_on_a_host_network() {
         .map(|d| d.count())
         .unwrap_or(0);
     if ifaces > 1 {
-        assert!(std::panic::catch_unwind(require_loopback_only_netns).is_err());
+        assert!(std::panic::catch_unwind(|| {
+            require_loopback_only_netns("ros_interop", "scripts/ros-interop.sh")
+        })
+        .is_err());
     } else {
-        require_loopback_only_netns();
+        require_loopback_only_netns("ros_interop", "scripts/ros-interop.sh");
     }
 }
 
@@ -592,7 +550,7 @@ impl std::io::Write for LogBuf {
 #[test]
 #[ignore = "starts DDS: run in a loopback-only netns via scripts/ros-interop.sh"]
 fn loopback_round_trip_and_orderly_shutdown_log_no_errors() {
-    require_loopback_only_netns();
+    require_loopback_only_netns("ros_interop", "scripts/ros-interop.sh");
     let logs = LogBuf::default();
     let w = logs.clone();
     tracing_subscriber::fmt()
