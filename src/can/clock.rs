@@ -8,6 +8,12 @@ use std::time::Duration;
 pub trait Clock: Clone + Send + Sync + 'static {
     fn now_ns(&self) -> u64;
 
+    /// `now_ns` reads `CLOCK_MONOTONIC` (so the driver may wait on a
+    /// timerfd, see [`super::timer::FineTimer`], instead of tokio's sleep).
+    fn is_monotonic(&self) -> bool {
+        false
+    }
+
     /// The tokio instant at which this clock will read `t_ns` (for sleeps).
     fn instant_at(&self, t_ns: u64) -> tokio::time::Instant {
         let now = self.now_ns();
@@ -28,6 +34,10 @@ pub struct MonotonicClock;
 impl Clock for MonotonicClock {
     fn now_ns(&self) -> u64 {
         monotonic_ns()
+    }
+
+    fn is_monotonic(&self) -> bool {
+        true
     }
 }
 

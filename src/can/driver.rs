@@ -4,12 +4,14 @@
 //! The endpoint never sees a socket or a clock: the driver feeds it
 //! received frames, bus events, user inputs and the time, asks it for the
 //! frames it wants sent (`poll_transmit`) and its outputs (`poll_output`),
-//! and sleeps until its `next_deadline`. Node, HIL harness and simulator
-//! share this one loop.
+//! and sleeps until its `next_deadline` (on a timerfd when the clock is
+//! `CLOCK_MONOTONIC`: tokio's sleep rounds up to the next millisecond).
+//! Node, HIL harness and simulator share this one loop.
 
 use super::bus::{BusEvent, CanBus, SendError};
 use super::clock::Clock;
 use super::frame::{CanFrame, TimedFrame};
+use super::timer::FineTimer;
 use std::future::Future;
 use tokio::sync::mpsc;
 
@@ -80,7 +82,9 @@ impl<I, O> Default for DriveIo<I, O> {
     }
 }
 
-/// Runs `ep` on `bus` until `stop` completes or the bus closes.
+/// Runs `ep` on `bus` until `stop` completes or the bus closes. With a
+/// `CLOCK_MONOTONIC` clock ([`Clock::is_monotonic`]) the runtime must have
+/// IO enabled (deadlines are waited for on a timerfd).
 pub async fn drive<B, E, C, S>(
     bus: &mut B,
     ep: &mut E,
@@ -106,6 +110,11 @@ where
     };
     tokio::pin!(stop);
     let mut inputs_open = io.inputs.is_some();
+    let mut fine = if clock.is_monotonic() {
+        FineTimer::new().ok()
+    } else {
+        None
+    };
     loop {
         let now = clock.now_ns();
         if ep.next_deadline().is_some_and(|d| d <= now) {
@@ -113,7 +122,6 @@ where
         }
         flush(bus, ep, now, &mut io.outputs, &mut r);
         let deadline = ep.next_deadline();
-        let sleep_at = deadline.map(|d| clock.instant_at(d));
         tokio::select! {
             biased;
             _ = &mut stop => {
@@ -144,7 +152,7 @@ where
                 }
                 None => inputs_open = false,
             },
-            _ = sleep_opt(sleep_at) => {}
+            _ = sleep_opt(deadline, clock, &mut fine) => {}
         }
     }
 }
@@ -185,11 +193,16 @@ async fn recv_opt<T>(rx: &mut Option<mpsc::Receiver<T>>) -> Option<T> {
     }
 }
 
-async fn sleep_opt(at: Option<tokio::time::Instant>) {
-    match at {
-        Some(at) => tokio::time::sleep_until(at).await,
-        None => std::future::pending().await,
+async fn sleep_opt<C: Clock>(deadline: Option<u64>, clock: &C, fine: &mut Option<FineTimer>) {
+    let Some(d) = deadline else {
+        return std::future::pending().await;
+    };
+    if let Some(t) = fine {
+        if t.sleep_until(d, || clock.now_ns()).await.is_ok() {
+            return;
+        }
     }
+    tokio::time::sleep_until(clock.instant_at(d)).await
 }
 
 #[cfg(test)]

@@ -11,6 +11,7 @@ pub mod error_frame;
 pub mod frame;
 pub mod inproc;
 pub mod socketcan;
+pub mod timer;
 pub mod traffic;
 
 pub use bus::{BusEvent, BusStatsSnapshot, CanBus, DownCause, SendError};

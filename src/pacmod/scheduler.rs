@@ -4,7 +4,9 @@
 //! (the PACMod treats commands as a watchdog); two frames are never closer
 //! than `spacing`. A slot keeps its phase (due += period) unless it fell
 //! more than a period behind. [`CommandScheduler::urgent`] makes every slot
-//! due now (used when engagement drops, so ENABLE=0 goes out at once).
+//! due now (used when engagement drops, so ENABLE=0 goes out at once);
+//! [`CommandScheduler::due_now`] makes one slot due now and first in line
+//! (a fresh steering setpoint does not queue behind the other commands).
 //! [`slew`] is the position limiter applied to STEERING_CMD.
 
 /// The commands the node may send, in send order within a cycle.
@@ -39,6 +41,8 @@ pub struct CommandScheduler {
     spacing_ns: u64,
     slots: [Slot; 5],
     last_tx_ns: Option<u64>,
+    /// Set by `due_now`: this slot goes out before any other due slot.
+    first: Option<usize>,
 }
 
 impl CommandScheduler {
@@ -48,6 +52,7 @@ impl CommandScheduler {
             spacing_ns,
             slots: [Slot::default(); 5],
             last_tx_ns: None,
+            first: None,
         }
     }
 
@@ -64,6 +69,9 @@ impl CommandScheduler {
 
     pub fn deactivate(&mut self, slot: CommandSlot) {
         self.slots[slot as usize].in_use = false;
+        if self.first == Some(slot as usize) {
+            self.first = None;
+        }
     }
 
     pub fn in_use(&self, slot: CommandSlot) -> bool {
@@ -77,12 +85,14 @@ impl CommandScheduler {
         }
     }
 
-    /// Makes one slot due now (a fresh setpoint goes out at once instead of
-    /// waiting for the next cycle; the spacing rule still holds).
+    /// Makes one slot due now and first in line (a fresh setpoint goes out
+    /// at once, ahead of other due slots, instead of waiting for the next
+    /// cycle; the spacing rule still holds).
     pub fn due_now(&mut self, slot: CommandSlot, now_ns: u64) {
         let s = &mut self.slots[slot as usize];
         if s.in_use {
             s.next_due_ns = s.next_due_ns.min(now_ns);
+            self.first = Some(slot as usize);
         }
     }
 
@@ -96,16 +106,16 @@ impl CommandScheduler {
         if now_ns < self.earliest_allowed_ns() {
             return None;
         }
-        let mut best: Option<(usize, u64)> = None;
-        for (i, s) in self.slots.iter().enumerate() {
-            if s.in_use
-                && s.next_due_ns <= now_ns
-                && best.is_none_or(|(_, due)| s.next_due_ns < due)
-            {
-                best = Some((i, s.next_due_ns));
-            }
-        }
-        let (i, due) = best?;
+        let slots = &self.slots;
+        let is_due = |i: usize| slots[i].in_use && slots[i].next_due_ns <= now_ns;
+        let first = self.first.take().filter(|&i| is_due(i));
+        // Else the slot due earliest (ties: slot order).
+        let i = first.or_else(|| {
+            (0..slots.len())
+                .filter(|&i| is_due(i))
+                .min_by_key(|&i| slots[i].next_due_ns)
+        })?;
+        let due = slots[i].next_due_ns;
         let mut next = due.saturating_add(self.period_ns);
         if next <= now_ns {
             next = now_ns.saturating_add(self.period_ns);
@@ -179,6 +189,42 @@ mod tests {
         assert_eq!(s.poll(40 * MS), Some(CommandSlot::Accel));
         assert_eq!(s.poll(41 * MS), Some(CommandSlot::Brake));
         assert_eq!(s.poll(41 * MS + MS / 2), None);
+    }
+
+    #[test]
+    fn a_fresh_setpoint_goes_ahead_of_other_due_slots() {
+        let mut s = CommandScheduler::new(33 * MS, MS);
+        for slot in [
+            CommandSlot::Steering,
+            CommandSlot::Accel,
+            CommandSlot::Brake,
+        ] {
+            s.activate(slot, 0);
+        }
+        assert_eq!(s.poll(0), Some(CommandSlot::Steering), "ties: slot order");
+        assert_eq!(s.poll(MS), Some(CommandSlot::Accel));
+        assert_eq!(s.poll(2 * MS), Some(CommandSlot::Brake));
+        // At 34.5 ms steering (due 33) and accel (due 34) are late; a fresh
+        // steering setpoint at 34.5 goes ahead of accel, and at 35.2 ms one
+        // waits for the spacing, then still goes first.
+        let t = 34 * MS + MS / 2;
+        s.due_now(CommandSlot::Steering, t);
+        assert_eq!(s.poll(t), Some(CommandSlot::Steering));
+        s.due_now(CommandSlot::Steering, t + MS * 7 / 10);
+        assert_eq!(s.poll(t + MS * 7 / 10), None, "spacing still holds");
+        assert_eq!(s.poll(t + MS), Some(CommandSlot::Steering));
+        assert_eq!(s.poll(t + 2 * MS), Some(CommandSlot::Accel));
+        assert_eq!(s.poll(t + 3 * MS), Some(CommandSlot::Brake));
+        // Accel and brake keep their phase (both due at 66 ms); steering is
+        // re-sent one period after the fresh setpoint's due time.
+        assert_eq!(s.poll(66 * MS), Some(CommandSlot::Accel));
+        assert_eq!(s.poll(67 * MS), Some(CommandSlot::Brake));
+        assert_eq!(s.next_deadline_ns(), t + MS * 7 / 10 + 33 * MS);
+        // A deactivated slot loses its place in line.
+        let t2 = 100 * MS;
+        s.due_now(CommandSlot::Steering, t2);
+        s.deactivate(CommandSlot::Steering);
+        assert_eq!(s.poll(t2), Some(CommandSlot::Accel));
     }
 
     #[test]
