@@ -760,18 +760,13 @@ fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one
     );
     let im = &ints[0]["msg"];
     let t_int = stamp_ns(&im["header"]);
-    // Steering torque is CAUSE_STEERING (1), or CAUSE_SYSTEM (4) when the
-    // simulated PACMod's GLOBAL_RPT with SYSTEM_OVERRIDE_ACTIVE reaches the
-    // node before the STEERING_AUX_RPT showing the torque (then raw_torque
-    // is the last torque seen, 0): a known attribution race, see the report.
+    // Steering torque is CAUSE_STEERING (1), although the simulated
+    // PACMod's GLOBAL_RPT (SYSTEM_OVERRIDE_ACTIVE) reaches the node before
+    // the STEERING_RPT and AUX_RPT of its burst: the record is completed
+    // over a 50 ms window (cause of the first subsystem edge, peak torque).
     let cause = i64_of(&im["cause"]);
-    assert!(
-        cause == 1 || cause == 4,
-        "cause CAUSE_STEERING or CAUSE_SYSTEM: {im}"
-    );
-    if cause == 1 {
-        assert_eq!(f64_of(&im["raw_torque"]), TORQUE_RAW, "{im}");
-    }
+    assert_eq!(cause, 1, "cause CAUSE_STEERING: {im}");
+    assert_eq!(f64_of(&im["raw_torque"]), TORQUE_RAW, "{im}");
     println!(
         "intervention cause {cause}, raw_torque {}",
         im["raw_torque"]

@@ -91,6 +91,9 @@ fn ten_seconds_engage_hold_intervene_reengage() {
         "detected at the first report: {} ms",
         (rec.t_ns - t_torque) / MS
     );
+    // The simulated PACMod sends GLOBAL_RPT (SYSTEM_OVERRIDE_ACTIVE) before
+    // STEERING_RPT in each burst: the record still names the steering.
+    assert_eq!(rec.cause, InterventionCause::SteeringOverride, "{rec:?}");
     assert!((rec.speed_m_s.unwrap() - 10.0).abs() < 0.1);
     assert!((rec.measured_angle_rad - 0.5).abs() < 0.05);
     assert!(rec.engaged_for_ns > 3_000 * MS);
@@ -163,6 +166,48 @@ fn ten_seconds_engage_hold_intervene_reengage() {
         l.sent.len(),
         l.reports.len()
     );
+}
+
+#[test]
+fn a_system_override_that_names_no_subsystem_is_recorded_after_the_cause_window() {
+    let mut l = Loop::new(PacmodParams::default(), SimParams::default());
+    l.run_until(300 * MS, |l| model_at_12hz(l, |_| 0.0));
+    engage_and_wait(&mut l, |_| 0.0, 200 * MS);
+    // A GLOBAL_RPT like the simulator's, with SYSTEM_OVERRIDE_ACTIVE only.
+    let last_global = l
+        .reports
+        .iter()
+        .rev()
+        .find_map(|(_, f)| match l.codec.decode(f) {
+            Ok(Message::GlobalRpt(g)) => Some(g),
+            _ => None,
+        })
+        .unwrap();
+    let g = GlobalRpt {
+        system_override_active: true,
+        ..last_global
+    };
+    let t0 = l.t_ns;
+    let frame = l
+        .codec
+        .encode(&Message::GlobalRpt(g), &mut EncodeStats::default());
+    l.ctl.handle_frame(&frame, t0);
+    assert_eq!(
+        l.ctl.state(),
+        EngagementState::Overridden,
+        "disengages at once"
+    );
+    l.run_until(t0 + 40 * MS, |l| model_at_12hz(l, |_| 0.0));
+    assert!(
+        l.interventions().is_empty(),
+        "waits for a subsystem to name itself"
+    );
+    l.run_until(t0 + 100 * MS, |l| model_at_12hz(l, |_| 0.0));
+    let iv = l.interventions();
+    assert_eq!(iv.len(), 1, "{iv:?}");
+    assert_eq!(iv[0].cause, InterventionCause::SystemOverride);
+    assert_eq!(iv[0].t_ns, t0, "stamped when it was detected");
+    assert_eq!(l.ctl.counters().interventions, 1);
 }
 
 #[test]

@@ -44,6 +44,14 @@ struct Latest<T> {
 }
 
 /// Steps of the two-frame clear-override sequence, per command slot.
+/// An intervention record is completed over this window (more than one
+/// 30 Hz report period) before it is published: the reports of one cycle
+/// arrive in no fixed order, so a SYSTEM_OVERRIDE_ACTIVE edge (GLOBAL_RPT),
+/// which names no subsystem, takes the cause of the first subsystem edge
+/// (steering, pedal, torque) in the window, and the record keeps the
+/// largest driver torque seen in it. Disengaging never waits.
+const CAUSE_WINDOW_NS: u64 = 50_000_000;
+
 const STEP_CLEAR: u8 = 0;
 const STEP_ENABLE: u8 = 1;
 const STEP_DONE: u8 = 2;
@@ -79,6 +87,8 @@ pub struct PacmodController {
     commanded_rad: f64,
     last_steer_tx_ns: Option<u64>,
     events: EventQueue,
+    /// The intervention record being completed (`CAUSE_WINDOW_NS`).
+    pending_intervention: Option<InterventionRecord>,
     counters: PacmodCounters,
     stats: EncodeStats,
 }
@@ -125,6 +135,7 @@ impl PacmodController {
             commanded_rad: 0.0,
             last_steer_tx_ns: None,
             events: EventQueue::default(),
+            pending_intervention: None,
             counters: PacmodCounters::default(),
             stats: EncodeStats::default(),
             params,
@@ -196,7 +207,9 @@ impl PacmodController {
                 return;
             }
         };
-        let armed = self.state.is_armed();
+        // Edges count while engaged, and while an intervention record is
+        // being completed (they may name its cause).
+        let armed = self.state.is_armed() || self.pending_intervention.is_some();
         let rx_ns = now_ns;
         let cause = match msg {
             Message::GlobalRpt(r) => {
@@ -217,7 +230,14 @@ impl PacmodController {
             }
             Message::SteeringAuxRpt(r) => {
                 self.aux = Some(Latest { rx_ns, msg: r });
-                self.detector.on_aux(&r, now_ns, armed)
+                let cause = self.detector.on_aux(&r, now_ns, armed);
+                if let Some(rec) = &mut self.pending_intervention {
+                    let torque = self.detector.last_raw_torque();
+                    if torque.abs() > rec.raw_torque.abs() {
+                        rec.raw_torque = torque;
+                    }
+                }
+                cause
             }
             Message::VehicleSpeedRpt(r) => {
                 self.speed = Some(Latest { rx_ns, msg: r });
@@ -348,6 +368,9 @@ impl PacmodController {
     pub fn next_deadline_ns(&self) -> u64 {
         let mut t = self.sched.next_deadline_ns();
         let after = |since: u64, d: u64| since.saturating_add(d).saturating_add(1);
+        if let Some(r) = &self.pending_intervention {
+            t = t.min(r.t_ns.saturating_add(CAUSE_WINDOW_NS));
+        }
         match self.state {
             EngagementState::Engaging | EngagementState::Engaged => {
                 if let Some(g) = self.global {
@@ -562,6 +585,12 @@ impl PacmodController {
     /// Re-evaluates every time- and report-driven transition.
     fn update(&mut self, now_ns: u64) {
         use EngagementState as S;
+        if let Some(rec) = self
+            .pending_intervention
+            .take_if(|r| now_ns >= r.t_ns.saturating_add(CAUSE_WINDOW_NS))
+        {
+            self.emit_intervention(rec);
+        }
         match self.state {
             S::Engaging | S::Engaged => {
                 if let Some(r) = self.stale_report(now_ns) {
@@ -609,6 +638,14 @@ impl PacmodController {
     }
 
     fn intervene(&mut self, cause: InterventionCause, now_ns: u64) {
+        if let Some(rec) = &mut self.pending_intervention {
+            // Already disengaged: a later edge can only name the subsystem
+            // behind a SYSTEM_OVERRIDE edge.
+            if rec.cause == InterventionCause::SystemOverride {
+                rec.cause = cause;
+            }
+            return;
+        }
         if !self.state.is_armed() {
             return;
         }
@@ -628,10 +665,19 @@ impl PacmodController {
                 0
             },
         };
+        self.pending_intervention = Some(rec);
+        self.transition(
+            EngagementState::Overridden,
+            TransitionCause::Intervention(cause),
+            now_ns,
+        );
+    }
+
+    fn emit_intervention(&mut self, rec: InterventionRecord) {
         self.counters.interventions += 1;
-        self.counters.interventions_by_cause[cause.index()] += 1;
+        self.counters.interventions_by_cause[rec.cause.index()] += 1;
         tracing::warn!(
-            cause = cause.as_str(),
+            cause = rec.cause.as_str(),
             raw_torque = rec.raw_torque,
             commanded_rad = rec.commanded_angle_rad,
             measured_rad = rec.measured_angle_rad,
@@ -639,11 +685,6 @@ impl PacmodController {
             "intervention"
         );
         self.events.push(PacmodEvent::Intervention(rec));
-        self.transition(
-            EngagementState::Overridden,
-            TransitionCause::Intervention(cause),
-            now_ns,
-        );
     }
 
     fn transition(&mut self, to: EngagementState, cause: TransitionCause, now_ns: u64) {

@@ -50,12 +50,15 @@ impl InterventionCause {
     }
 }
 
-/// One intervention, as logged and appended to the intervention log.
+/// One intervention, as logged and appended to the intervention log
+/// (published 50 ms after detection, once its cause and torque are
+/// complete; `t_ns` is the detection time).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct InterventionRecord {
     pub t_ns: u64,
     pub cause: InterventionCause,
-    /// Last STEERING_AUX_RPT RAW_TORQUE (DBC-scaled, unit uncertain).
+    /// STEERING_AUX_RPT RAW_TORQUE (DBC-scaled, unit uncertain): the largest
+    /// in magnitude from the last report before detection to 50 ms after.
     pub raw_torque: f64,
     pub commanded_angle_rad: f64,
     pub measured_angle_rad: f64,
