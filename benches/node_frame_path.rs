@@ -298,7 +298,7 @@ fn run_one(root: &Path, name: &str, o: &Opts) -> serde_json::Value {
         let period = params.node.inference_period_ns();
         std::thread::Builder::new()
             .name("e2e-inference".into())
-            .spawn(move || inference::run(perception, shared, tx, period, stop))
+            .spawn(move || inference::run(perception, shared, tx, period, stop, None))
             .expect("inference thread")
     };
 

@@ -60,6 +60,7 @@ const STALE_AGE_MS: f64 = 500.0;
 const POSE_SPEED_M_S: f64 = 8.0;
 const DOMAIN: &str = "23";
 const FRAMES: [&str; 3] = ["straight.jpg", "left_curve.jpg", "right_curve.jpg"];
+const CROP_TOPIC: &str = "/e2e_steer/cropped_image";
 const MS: i64 = 1_000_000;
 /// Setpoint and stall timeouts of the test (see `params_file`), ms.
 const LOADED_TIMEOUT_MS: u64 = 400;
@@ -185,6 +186,7 @@ fn params_file(dir: &Path) -> (PathBuf, PathBuf) {
     let log = dir.join("interventions.jsonl");
     p["io"]["intervention_log"] = serde_yaml_ng::Value::String(log.display().to_string());
     p["node"]["stall_timeout_ms"] = serde_yaml_ng::Value::Number(LOADED_TIMEOUT_MS.into());
+    p["io"]["publish_cropped_image"] = serde_yaml_ng::Value::Bool(true);
     if p.get("pacmod").is_none() {
         p["pacmod"] = serde_yaml_ng::Value::Mapping(Default::default());
     }
@@ -373,6 +375,9 @@ fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one
             "300".into(),
             "--wait-publishers".into(),
             "60".into(),
+            "--topic".into(),
+            format!("{CROP_TOPIC}=sensor_msgs/msg/Image"),
+            "--best-effort".into(),
         ],
         &d.join("sub.err"),
     );
@@ -579,6 +584,7 @@ fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one
             c.model_angle_rad
         );
     }
+    check_cropped_images(&got, &fresh, &d);
     let distinct: HashSet<u64> = angle_of.values().map(|a| a.to_bits()).collect();
     assert!(
         distinct.len() >= 2,
@@ -831,5 +837,78 @@ fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one
         cmds.len(),
         diags.len(),
         t_start.elapsed().as_secs_f64()
+    );
+}
+
+/// `/e2e_steer/cropped_image` (enabled in `params_file`): rgb8 264x68,
+/// stamped with a fresh frame's stamp, and its pixels are OpenCV's crop and
+/// INTER_LINEAR resize of that frame (`tools/cv2_preprocess.py`), compared
+/// through the CRC-32 the peer reports.
+fn check_cropped_images(got: &[Value], fresh: &HashMap<i64, &Frame>, dir: &Path) {
+    let python = std::env::var("E2E_STEER_PYTHON").expect("E2E_STEER_PYTHON");
+    let out = dir.join("cv2_crops.f32");
+    let mut cmd = Command::new(python);
+    cmd.arg(repo().join("tools/cv2_preprocess.py"));
+    for f in FRAMES {
+        cmd.arg(repo().join("tests/data/frames").join(f));
+    }
+    let st = cmd
+        .arg("--out")
+        .arg(&out)
+        .status()
+        .expect("run cv2_preprocess.py");
+    assert!(st.success(), "cv2_preprocess.py failed");
+    let bytes = std::fs::read(&out).expect("cv2 tensors");
+    let (w, h) = (264usize, 68usize);
+    let plane = w * h;
+    let expected: Vec<u32> = bytes
+        .chunks_exact(3 * plane * 4)
+        .map(|t| {
+            let f: Vec<f32> = t
+                .chunks_exact(4)
+                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                .collect();
+            let mut rgb = vec![0u8; 3 * plane];
+            for i in 0..plane {
+                for c in 0..3 {
+                    rgb[i * 3 + c] = (f[c * plane + i] * 255.0).round() as u8;
+                }
+            }
+            crc32fast::hash(&rgb)
+        })
+        .collect();
+    assert_eq!(expected.len(), FRAMES.len());
+    let crops: Vec<&Value> = got
+        .iter()
+        .filter(|g| g["topic"] == CROP_TOPIC)
+        .map(|g| &g["msg"])
+        .collect();
+    assert!(crops.len() >= 10, "{} cropped images received", crops.len());
+    for m in &crops {
+        assert_eq!(
+            (
+                i64_of(&m["width"]),
+                i64_of(&m["height"]),
+                i64_of(&m["step"])
+            ),
+            (w as i64, h as i64, 3 * w as i64),
+            "{m}"
+        );
+        assert_eq!(m["encoding"], "rgb8");
+        assert_eq!(i64_of(&m["data"]["len"]), (3 * plane) as i64);
+        let stamp = stamp_ns(&m["header"]);
+        let f = fresh
+            .get(&stamp)
+            .unwrap_or_else(|| panic!("cropped image stamp {stamp} is no fresh frame"));
+        assert_eq!(
+            i64_of(&m["data"]["crc32"]) as u32,
+            expected[f.k],
+            "cropped image of {} differs from OpenCV's",
+            FRAMES[f.k]
+        );
+    }
+    println!(
+        "{} cropped images equal OpenCV's crop + resize",
+        crops.len()
     );
 }

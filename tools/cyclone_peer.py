@@ -32,6 +32,7 @@ subscribe: records /e2e_steer/steering_cmd, /diagnostics and
 """
 
 import argparse
+import zlib
 import dataclasses
 import json
 import math
@@ -292,7 +293,7 @@ def to_jsonable(v, float_repr=False):
     if dataclasses.is_dataclass(v):
         return {f.name: to_jsonable(getattr(v, f.name), float_repr) for f in dataclasses.fields(v)}
     if isinstance(v, (bytes, bytearray)):
-        return {"len": len(v)}
+        return {"len": len(v), "crc32": zlib.crc32(v)}
     if isinstance(v, list):
         return [to_jsonable(x, float_repr) for x in v]
     if isinstance(v, float) and (float_repr or not math.isfinite(v)):

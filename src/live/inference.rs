@@ -1,8 +1,11 @@
 //! The inference thread: at the configured rate it takes the newest frame
 //! from the slot (waiting for one if none is there), runs the perception
 //! half and hands the result to the control loop. It never queues frames.
+//! With a [`CropTap`] it also hands the model's input to the
+//! `/e2e_steer/cropped_image` publisher (never waiting for it).
 
 use super::camera::SharedSlot;
+use super::crop_tap::CropTap;
 use crate::can::clock::monotonic_ns;
 use crate::node::{ControlInput, Frame, Perception, PerceptionStep};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -17,6 +20,7 @@ pub fn run(
     tx: mpsc::Sender<ControlInput>,
     period_ns: u64,
     stop: Arc<AtomicBool>,
+    crop: Option<CropTap>,
 ) {
     let mut frame = Frame::default();
     let mut next_tick = monotonic_ns();
@@ -50,7 +54,12 @@ pub fn run(
         }
         let step = perception.step(&frame, tick, monotonic_ns, |_| {});
         let input = match step {
-            Some(PerceptionStep::Estimate(e)) => Some(ControlInput::Estimate(e)),
+            Some(PerceptionStep::Estimate(e)) => {
+                if let Some(tap) = &crop {
+                    tap.offer(perception.preprocessor().tensor(), e.frame_stamp_ns);
+                }
+                Some(ControlInput::Estimate(e))
+            }
             Some(PerceptionStep::Failed { stamp_ns, failure }) => {
                 Some(ControlInput::PerceptionFailed {
                     frame_stamp_ns: stamp_ns,

@@ -16,6 +16,7 @@
 //! held for 0.5 s).
 
 pub mod camera;
+pub mod crop_tap;
 pub mod inference;
 pub mod outputs;
 pub mod params;
@@ -276,13 +277,25 @@ pub fn run(params: &Params, opts: &RunOptions) -> Result<RunReport, LiveError> {
         ),
         _ => None,
     };
+    let (crop_tap, crop_thread) = if io.publish_cropped_image {
+        let p = &params.preprocess;
+        let (tap, sink) = crop_tap::channel(p.output_width, p.output_height);
+        let publisher = ros.publisher::<Image>(&io.cropped_image_topic, qos::sensor_data())?;
+        let t = std::thread::Builder::new()
+            .name("e2e-crop-pub".into())
+            .spawn(move || crop_tap::run_publisher(sink, publisher))
+            .map_err(LiveError::Runtime)?;
+        (Some(tap), Some(t))
+    } else {
+        (None, None)
+    };
     let perception = Perception::new(pre, model, params.node.max_frame_age_ns());
     let inf_thread = {
         let (shared, tx, stop) = (Arc::clone(&shared), ctrl_tx.clone(), Arc::clone(&stop));
         let period = params.node.inference_period_ns();
         std::thread::Builder::new()
             .name("e2e-inference".into())
-            .spawn(move || inference::run(perception, shared, tx, period, stop))
+            .spawn(move || inference::run(perception, shared, tx, period, stop, crop_tap))
             .map_err(LiveError::Runtime)?
     };
     drop(ctrl_tx);
@@ -355,6 +368,9 @@ pub fn run(params: &Params, opts: &RunOptions) -> Result<RunReport, LiveError> {
     stop.store(true, Ordering::Relaxed);
     shared.fresh.notify_all();
     let _ = inf_thread.join();
+    if let Some(t) = crop_thread {
+        let _ = t.join();
+    }
     let lat = core.latency();
     let stage = |h: &crate::metrics::LatencyHistogram| crate::node::control::StageLatency {
         count: h.count(),

@@ -31,6 +31,10 @@ pub struct IoParams {
     pub publish_can_frames: bool,
     pub can_rx_topic: String,
     pub can_tx_topic: String,
+    /// Publish the model's input (crop and resize done) as rgb8
+    /// `sensor_msgs/Image` on `cropped_image_topic`, for debugging.
+    pub publish_cropped_image: bool,
+    pub cropped_image_topic: String,
 }
 
 impl Default for IoParams {
@@ -45,6 +49,8 @@ impl Default for IoParams {
             publish_can_frames: false,
             can_rx_topic: "/pacmod/can_rx".into(),
             can_tx_topic: "/pacmod/can_tx".into(),
+            publish_cropped_image: false,
+            cropped_image_topic: "/e2e_steer/cropped_image".into(),
         }
     }
 }
@@ -57,6 +63,7 @@ impl IoParams {
             ("io.engage_topic", &self.engage_topic),
             ("io.can_rx_topic", &self.can_rx_topic),
             ("io.can_tx_topic", &self.can_tx_topic),
+            ("io.cropped_image_topic", &self.cropped_image_topic),
         ] {
             if !topic.starts_with('/') || topic.contains(char::is_whitespace) {
                 return Err(ParamError::new(
