@@ -584,7 +584,7 @@ fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one
             c.model_angle_rad
         );
     }
-    check_cropped_images(&got, &fresh, &d);
+    check_cropped_images(&got, &fresh, d);
     let distinct: HashSet<u64> = angle_of.values().map(|a| a.to_bits()).collect();
     assert!(
         distinct.len() >= 2,
