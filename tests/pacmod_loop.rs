@@ -208,6 +208,22 @@ fn a_system_override_that_names_no_subsystem_is_recorded_after_the_cause_window(
     assert_eq!(iv[0].cause, InterventionCause::SystemOverride);
     assert_eq!(iv[0].t_ns, t0, "stamped when it was detected");
     assert_eq!(l.ctl.counters().interventions, 1);
+
+    // At shutdown a record still being completed is published at once.
+    l.run_until(l.t_ns + 2000 * MS, |l| model_at_12hz(l, |_| 0.0));
+    engage_and_wait(&mut l, |_| 0.0, 200 * MS);
+    let t1 = l.t_ns;
+    l.ctl.handle_frame(&frame, t1);
+    l.ctl.finish_intervention();
+    while let Some(e) = l.ctl.poll_event() {
+        l.events.push(e);
+    }
+    let iv = l.interventions();
+    assert_eq!(iv.len(), 2, "{iv:?}");
+    assert_eq!(
+        (iv[1].t_ns, iv[1].cause),
+        (t1, InterventionCause::SystemOverride)
+    );
 }
 
 #[test]

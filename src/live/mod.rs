@@ -332,6 +332,8 @@ pub fn run(params: &Params, opts: &RunOptions) -> Result<RunReport, LiveError> {
             None => sig.await,
         }
     };
+    // Kept to hand the output thread what the shutdown itself produces.
+    let out_tx_shutdown = out_tx.clone();
     let dio = DriveIo {
         inputs: Some(ctrl_rx),
         outputs: Some(out_tx),
@@ -358,13 +360,18 @@ pub fn run(params: &Params, opts: &RunOptions) -> Result<RunReport, LiveError> {
         t += 1_000_000;
         std::thread::sleep(Duration::from_millis(1));
     }
-    // The output channel closed with the control loop: log what the
-    // shutdown itself produced (the final transition) here.
+    // What the shutdown itself produced (the final transition, an
+    // intervention record still being completed) goes to the output thread
+    // like everything before it: published, and written to the log.
     while let Some(out) = core.poll_output() {
-        if let NodeOutput::Pacmod(ev) = out {
+        if let NodeOutput::Pacmod(ev) = &out {
             tracing::info!(?ev, "at shutdown");
         }
+        if out_tx_shutdown.try_send(out).is_err() {
+            tracing::warn!("output thread gone or full at shutdown: an output was dropped");
+        }
     }
+    drop(out_tx_shutdown);
     stop.store(true, Ordering::Relaxed);
     shared.fresh.notify_all();
     let _ = inf_thread.join();

@@ -464,9 +464,11 @@ impl Endpoint for ControlCore {
             ControlInput::Engage(false) => self
                 .pacmod
                 .request_disengage(DisengageRequest::Operator, now_ns),
-            ControlInput::Shutdown => self
-                .pacmod
-                .request_disengage(DisengageRequest::Shutdown, now_ns),
+            ControlInput::Shutdown => {
+                self.pacmod
+                    .request_disengage(DisengageRequest::Shutdown, now_ns);
+                self.pacmod.finish_intervention();
+            }
         }
         self.sync_state(now_ns);
         self.check_watchdog(now_ns);

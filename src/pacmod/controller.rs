@@ -43,7 +43,6 @@ struct Latest<T> {
     msg: T,
 }
 
-/// Steps of the two-frame clear-override sequence, per command slot.
 /// An intervention record is completed over this window (more than one
 /// 30 Hz report period) before it is published: the reports of one cycle
 /// arrive in no fixed order, so a SYSTEM_OVERRIDE_ACTIVE edge (GLOBAL_RPT),
@@ -52,6 +51,7 @@ struct Latest<T> {
 /// largest driver torque seen in it. Disengaging never waits.
 const CAUSE_WINDOW_NS: u64 = 50_000_000;
 
+/// Steps of the two-frame clear-override sequence, per command slot.
 const STEP_CLEAR: u8 = 0;
 const STEP_ENABLE: u8 = 1;
 const STEP_DONE: u8 = 2;
@@ -671,6 +671,14 @@ impl PacmodController {
             TransitionCause::Intervention(cause),
             now_ns,
         );
+    }
+
+    /// Publishes an intervention record still being completed, as it is
+    /// now (at shutdown: a record must not be lost for want of 50 ms).
+    pub fn finish_intervention(&mut self) {
+        if let Some(rec) = self.pending_intervention.take() {
+            self.emit_intervention(rec);
+        }
     }
 
     fn emit_intervention(&mut self, rec: InterventionRecord) {
