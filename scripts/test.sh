@@ -32,6 +32,9 @@ fi
 step "cargo test (unit + integration: onnxruntime, OpenCV, cantools, rosbags)"
 cargo test --locked
 
+step "the ROS 2 Humble build compiles (cargo check --no-default-features --features humble)"
+cargo check --locked --no-default-features --features humble
+
 step "systemd unit (systemd-analyze verify)"
 scripts/verify-systemd.sh
 
