@@ -39,7 +39,7 @@ use e2e_steer::live::inference;
 use e2e_steer::metrics::LatencyHistogram;
 use e2e_steer::model::SteeringModel;
 use e2e_steer::node::{
-    CompressedCodec, ControlCore, ControlInput, NodeOutput, PayloadKind, Perception,
+    CompressedCodec, ControlCore, ControlInput, FrameId, NodeOutput, PayloadKind, Perception,
 };
 use e2e_steer::pacmod::{EngagementState, PacmodEvent, PacmodSim, SimParams};
 use e2e_steer::preprocess::Preprocessor;
@@ -336,6 +336,7 @@ fn run_one(root: &Path, name: &str, o: &Opts) -> serde_json::Value {
                             recv_ns,
                             0,
                             kind,
+                            FrameId::new("interfacea_link2"),
                             &frames[i as usize % frames.len()],
                         );
                     }

@@ -84,6 +84,7 @@ impl Bench {
             preprocessed_ns: now.saturating_sub(5 * MS),
             inferred_ns: now.saturating_sub(MS),
             model_angle_rad: angle_rad,
+            frame_id: e2e_steer::node::FrameId::new("interfacea_link2"),
         };
         self.core.handle_input(ControlInput::Estimate(e), now);
     }

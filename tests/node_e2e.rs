@@ -544,6 +544,15 @@ fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one
         })
         .collect();
     assert!(!cmds.is_empty(), "no /e2e_steer/steering_cmd received");
+    for g in got
+        .iter()
+        .filter(|g| g["topic"] == "/e2e_steer/steering_cmd")
+    {
+        assert_eq!(
+            g["msg"]["header"]["frame_id"], "interfacea_link2",
+            "steering_cmd carries the camera frame's frame_id"
+        );
+    }
     for (n, c) in cmds.iter().enumerate() {
         assert_eq!(
             c.seq,

@@ -2,8 +2,8 @@
 //! only copy into the single slot or forward a small input, and never block.
 
 use crate::can::clock::monotonic_ns;
-use crate::msgs::{CompressedImage, Image};
-use crate::node::{CompressedCodec, ControlInput, FrameSlot, PayloadKind, RawEncoding};
+use crate::msgs::{CompressedImage, Header, Image};
+use crate::node::{CompressedCodec, ControlInput, FrameId, FrameSlot, PayloadKind, RawEncoding};
 use crate::ros::RxInfo;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
@@ -28,10 +28,25 @@ fn stamp_age_ns(stamp_ns: u64, info: &RxInfo) -> u64 {
     info.recv_unix_ns.saturating_sub(stamp_ns)
 }
 
-fn store(shared: &SharedSlot, stamp_ns: u64, info: &RxInfo, kind: PayloadKind, data: &[u8]) -> u64 {
+fn store(
+    shared: &SharedSlot,
+    header: &Header,
+    info: &RxInfo,
+    kind: PayloadKind,
+    data: &[u8],
+) -> u64 {
     let recv_ns = monotonic_ns();
+    let stamp_ns = header.stamp.to_ns();
+    let frame_id = FrameId::new(&header.frame_id);
     if let Ok(mut slot) = shared.slot.lock() {
-        slot.put(stamp_ns, recv_ns, stamp_age_ns(stamp_ns, info), kind, data);
+        slot.put(
+            stamp_ns,
+            recv_ns,
+            stamp_age_ns(stamp_ns, info),
+            kind,
+            frame_id,
+            data,
+        );
     }
     shared.fresh.notify_one();
     recv_ns
@@ -64,10 +79,9 @@ pub fn on_compressed(
             );
             return;
         };
-        let stamp = msg.header.stamp.to_ns();
         let recv_ns = store(
             &shared,
-            stamp,
+            &msg.header,
             &info,
             PayloadKind::Compressed { codec },
             &msg.data,
@@ -96,8 +110,7 @@ pub fn on_raw(
             step: msg.step,
             encoding,
         };
-        let stamp = msg.header.stamp.to_ns();
-        let recv_ns = store(&shared, stamp, &info, kind, &msg.data);
+        let recv_ns = store(&shared, &msg.header, &info, kind, &msg.data);
         forward(&tx, ControlInput::FrameSeen { recv_ns }, &rejects);
     }
 }

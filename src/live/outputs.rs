@@ -138,7 +138,7 @@ pub fn run(mut rx: mpsc::Receiver<NodeOutput>, mut sinks: OutputSinks) -> Output
                 seq += 1;
                 let age_s = wall_clock_ns().saturating_sub(c.stamp_ns) as f64 * 1e-9;
                 let msg = SteeringCommand {
-                    header: header(c.stamp_ns, ""),
+                    header: header(c.stamp_ns, c.frame_id.as_str()),
                     commanded_angle_rad: c.setpoint_rad,
                     model_angle_rad: c.model_angle_rad,
                     engaged: c.engaged,

@@ -10,6 +10,7 @@
 //! replay and the HIL harness call the same methods with their own clocks.
 
 use super::params::NodeParams;
+use super::slot::FrameId;
 use super::watchdog::{Watchdog, WatchdogTrip};
 use crate::can::driver::Endpoint;
 use crate::can::{BusEvent, CanFrame, TimedFrame};
@@ -36,6 +37,8 @@ pub struct Estimate {
     pub preprocessed_ns: u64,
     pub inferred_ns: u64,
     pub model_angle_rad: f64,
+    /// The camera frame's `header.frame_id`.
+    pub frame_id: FrameId,
 }
 
 /// Why perception produced no estimate for a frame it should have steered on.
@@ -97,8 +100,9 @@ pub enum NodeDisengageCause {
 /// What one accepted estimate became.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct SteeringCommandOut {
-    /// Stamp of the camera frame the command was computed from.
+    /// Stamp and `frame_id` of the camera frame the command was computed from.
     pub stamp_ns: u64,
+    pub frame_id: FrameId,
     pub model_angle_rad: f64,
     /// The gated setpoint latched into the PACMod scheduler.
     pub setpoint_rad: f64,
@@ -331,6 +335,7 @@ impl ControlCore {
                 let engaged = self.pacmod.state() == EngagementState::Engaged;
                 self.push_output(NodeOutput::SteeringCommand(SteeringCommandOut {
                     stamp_ns: e.frame_stamp_ns,
+                    frame_id: e.frame_id,
                     model_angle_rad: e.model_angle_rad,
                     setpoint_rad,
                     commanded_rad: self.pacmod.commanded_position_rad(),

@@ -18,5 +18,7 @@ pub use control::{
 };
 pub use params::NodeParams;
 pub use perception::{Perception, PerceptionStep};
-pub use slot::{CompressedCodec, Frame, FrameMeta, FrameSlot, PayloadKind, RawEncoding, SlotStats};
+pub use slot::{
+    CompressedCodec, Frame, FrameId, FrameMeta, FrameSlot, PayloadKind, RawEncoding, SlotStats,
+};
 pub use watchdog::{Watchdog, WatchdogTrip};

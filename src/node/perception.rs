@@ -135,6 +135,7 @@ impl Perception {
                     preprocessed_ns,
                     inferred_ns,
                     model_angle_rad: f64::from(a),
+                    frame_id: meta.frame_id,
                 }))
             }
             other => {

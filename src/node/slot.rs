@@ -76,6 +76,54 @@ impl RawEncoding {
     }
 }
 
+/// A camera `header.frame_id`, stored inline (no allocation per frame):
+/// up to [`FrameId::CAPACITY`] bytes, longer ids are cut at a character
+/// boundary.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub struct FrameId {
+    len: u8,
+    bytes: [u8; FrameId::CAPACITY],
+}
+
+impl FrameId {
+    pub const CAPACITY: usize = 64;
+
+    pub fn new(id: &str) -> Self {
+        let mut end = id.len().min(Self::CAPACITY);
+        while !id.is_char_boundary(end) {
+            end -= 1;
+        }
+        let mut bytes = [0; Self::CAPACITY];
+        bytes[..end].copy_from_slice(&id.as_bytes()[..end]);
+        Self {
+            len: end as u8,
+            bytes,
+        }
+    }
+
+    pub fn as_str(&self) -> &str {
+        std::str::from_utf8(&self.bytes[..usize::from(self.len)]).unwrap_or_default()
+    }
+}
+
+impl Default for FrameId {
+    fn default() -> Self {
+        Self::new("")
+    }
+}
+
+impl std::fmt::Debug for FrameId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.as_str().fmt(f)
+    }
+}
+
+impl serde::Serialize for FrameId {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.as_str())
+    }
+}
+
 /// What is known about a frame besides its bytes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct FrameMeta {
@@ -90,6 +138,8 @@ pub struct FrameMeta {
     /// from here, so a frame that arrived already old is stale.
     pub exposure_ns: u64,
     pub kind: PayloadKind,
+    /// The camera's `header.frame_id` (what the steering command carries).
+    pub frame_id: FrameId,
 }
 
 /// A frame taken out of the slot. Reuse one `Frame` for every take.
@@ -138,6 +188,7 @@ impl FrameSlot {
         recv_ns: u64,
         stamp_age_ns: u64,
         kind: PayloadKind,
+        frame_id: FrameId,
         data: &[u8],
     ) -> u64 {
         if self.pending.is_some() {
@@ -154,6 +205,7 @@ impl FrameSlot {
             recv_ns,
             exposure_ns,
             kind,
+            frame_id,
         });
         self.stats.received += 1;
         self.last_recv_ns = Some(recv_ns);
@@ -193,18 +245,32 @@ mod tests {
     };
 
     #[test]
+    fn frame_ids_are_kept_inline_and_cut_at_a_character_boundary() {
+        assert_eq!(
+            FrameId::new("interfacea_link2").as_str(),
+            "interfacea_link2"
+        );
+        assert_eq!(FrameId::default().as_str(), "");
+        let long = "é".repeat(40); // 80 bytes, 2 per character
+        let cut = FrameId::new(&long);
+        assert_eq!(cut.as_str(), "é".repeat(32));
+        assert_eq!(format!("{cut:?}"), format!("{:?}", "é".repeat(32)));
+    }
+
+    #[test]
     fn only_the_newest_frame_is_taken_and_overwrites_are_counted() {
         let mut slot = FrameSlot::default();
         let mut f = Frame::default();
         assert!(!slot.take_into(&mut f));
-        slot.put(1, 10, 0, JPEG, &[1]);
-        slot.put(2, 20, 0, JPEG, &[2, 2]);
-        slot.put(3, 30, 5, JPEG, &[3, 3, 3]);
+        slot.put(1, 10, 0, JPEG, FrameId::new("cam"), &[1]);
+        slot.put(2, 20, 0, JPEG, FrameId::default(), &[2, 2]);
+        slot.put(3, 30, 5, JPEG, FrameId::new("interfacea_link2"), &[3, 3, 3]);
         assert!(slot.take_into(&mut f));
         assert_eq!(f.data, vec![3, 3, 3]);
         assert_eq!(f.meta.unwrap().stamp_ns, 3);
         assert_eq!(f.meta.unwrap().seq, 2);
         assert_eq!(f.meta.unwrap().exposure_ns, 25);
+        assert_eq!(f.meta.unwrap().frame_id.as_str(), "interfacea_link2");
         assert!(!slot.take_into(&mut f), "a frame is taken once");
         assert_eq!(
             slot.stats(),
@@ -226,7 +292,7 @@ mod tests {
         let payload = [7u8; 1000];
         let mut ptrs = std::collections::HashSet::new();
         for i in 0..10 {
-            slot.put(i, i, 0, JPEG, &payload);
+            slot.put(i, i, 0, JPEG, FrameId::default(), &payload);
             assert!(slot.take_into(&mut f));
             ptrs.insert(f.data.as_ptr() as usize);
         }

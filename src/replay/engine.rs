@@ -34,9 +34,9 @@ use crate::can::{CanFrame, TimedFrame};
 use crate::model::{Distribution, Grid, GridKind, Prediction};
 use crate::msgs::{CanFrameMsg, CompressedImage, Float64, Image, PoseStamped, RosType};
 use crate::node::{
-    CompressedCodec, ControlCore, ControlCoreParams, ControlInput, Frame, FrameSlot, NodeOutput,
-    PayloadKind, Perception, PerceptionCounters, PerceptionFailure, PerceptionStep, RawEncoding,
-    SlotStats,
+    CompressedCodec, ControlCore, ControlCoreParams, ControlInput, Frame, FrameId, FrameSlot,
+    NodeOutput, PayloadKind, Perception, PerceptionCounters, PerceptionFailure, PerceptionStep,
+    RawEncoding, SlotStats,
 };
 use crate::pacmod::{Codec, Message, MessageKind, PacmodCounters};
 
@@ -621,11 +621,17 @@ impl<'o, C: FnMut() -> u64> ReplayEngine<'o, C> {
 
     fn on_camera(&mut self, msg: &BagMessage, t: u64) -> Result<(), bag::BagError> {
         self.counters.camera_messages += 1;
-        let (stamp_ns, kind, data) = if *msg.ros_type == *CompressedImage::ros_type_name() {
+        let (stamp_ns, kind, frame_id, data) = if *msg.ros_type == *CompressedImage::ros_type_name()
+        {
             let img: CompressedImage = bag::decode(msg)?;
             let kind =
                 CompressedCodec::parse(&img.format).map(|codec| PayloadKind::Compressed { codec });
-            (img.header.stamp.to_ns(), kind, img.data)
+            (
+                img.header.stamp.to_ns(),
+                kind,
+                FrameId::new(&img.header.frame_id),
+                img.data,
+            )
         } else {
             let img: Image = bag::decode(msg)?;
             let kind = RawEncoding::parse(&img.encoding).map(|encoding| PayloadKind::Raw {
@@ -634,7 +640,12 @@ impl<'o, C: FnMut() -> u64> ReplayEngine<'o, C> {
                 step: img.step,
                 encoding,
             });
-            (img.header.stamp.to_ns(), kind, img.data)
+            (
+                img.header.stamp.to_ns(),
+                kind,
+                FrameId::new(&img.header.frame_id),
+                img.data,
+            )
         };
         let mut rec = ReplayFrame {
             stamp_ns,
@@ -659,7 +670,7 @@ impl<'o, C: FnMut() -> u64> ReplayEngine<'o, C> {
                     self.frames[prev].status = FrameStatus::NotNewest;
                 }
                 let age = t.saturating_sub(stamp_ns);
-                self.slot.put(stamp_ns, t, age, kind, &data);
+                self.slot.put(stamp_ns, t, age, kind, frame_id, &data);
                 if self.next_tick_ns.is_none() {
                     self.next_tick_ns = Some(t);
                 }

@@ -97,7 +97,7 @@ fn command_msg(t_ns: u64, c: &crate::node::SteeringCommandOut, sequence: u64) ->
     SteeringCommand {
         header: Header {
             stamp: Time::from_ns(c.stamp_ns),
-            frame_id: "camera".into(),
+            frame_id: c.frame_id.as_str().into(),
         },
         commanded_angle_rad: c.setpoint_rad,
         model_angle_rad: c.model_angle_rad,

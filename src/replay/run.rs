@@ -11,7 +11,7 @@ use crate::config::Params;
 use crate::model::{ModelError, SteeringModel};
 use crate::msgs::{CompressedImage, Image, RosType};
 use crate::node::Perception;
-use crate::node::{CompressedCodec, Frame, FrameMeta, PayloadKind, RawEncoding};
+use crate::node::{CompressedCodec, Frame, FrameId, FrameMeta, PayloadKind, RawEncoding};
 use crate::preprocess::Preprocessor;
 use std::cell::RefCell;
 use std::collections::{HashMap, HashSet, VecDeque};
@@ -370,7 +370,7 @@ impl Planner {
         if *msg.topic != *self.camera {
             return;
         }
-        let Some((stamp_ns, kind, data)) = camera_payload(msg) else {
+        let Some((stamp_ns, kind, frame_id, data)) = camera_payload(msg) else {
             return;
         };
         let t0 = *self.t0.get_or_insert(t);
@@ -384,6 +384,7 @@ impl Planner {
                 recv_ns: t,
                 exposure_ns: stamp_ns.min(t),
                 kind,
+                frame_id,
             },
             data,
         };
@@ -406,13 +407,14 @@ impl Planner {
 
 /// Header stamp, payload kind and bytes of a camera message the slot
 /// accepts (the same parsing as the engine's).
-fn camera_payload(msg: &BagMessage) -> Option<(u64, PayloadKind, Vec<u8>)> {
+fn camera_payload(msg: &BagMessage) -> Option<(u64, PayloadKind, FrameId, Vec<u8>)> {
     if *msg.ros_type == *CompressedImage::ros_type_name() {
         let img: CompressedImage = bag::decode(msg).ok()?;
         let codec = CompressedCodec::parse(&img.format)?;
         Some((
             img.header.stamp.to_ns(),
             PayloadKind::Compressed { codec },
+            FrameId::new(&img.header.frame_id),
             img.data,
         ))
     } else {
@@ -426,6 +428,7 @@ fn camera_payload(msg: &BagMessage) -> Option<(u64, PayloadKind, Vec<u8>)> {
                 step: img.step,
                 encoding,
             },
+            FrameId::new(&img.header.frame_id),
             img.data,
         ))
     }
