@@ -293,14 +293,15 @@ fn run_one(root: &Path, name: &str, o: &Opts) -> serde_json::Value {
     let shared = Arc::new(SharedSlot::default());
     let stop = Arc::new(AtomicBool::new(false));
     let perception = Perception::new(pre, model, params.node.max_frame_age_ns());
-    let inf_thread = {
-        let (shared, tx, stop) = (Arc::clone(&shared), ctrl_tx.clone(), Arc::clone(&stop));
-        let period = params.node.inference_period_ns();
-        std::thread::Builder::new()
-            .name("e2e-inference".into())
-            .spawn(move || inference::run(perception, shared, tx, period, stop, None))
-            .expect("inference thread")
-    };
+    let inf_thread = inference::spawn(
+        perception,
+        &shared,
+        ctrl_tx.clone(),
+        &params.node,
+        &stop,
+        None,
+    )
+    .expect("inference thread");
 
     // The camera: 30 Hz, like the ROS callback (copy into the slot, wake the
     // inference thread, tell the control loop a frame arrived).

@@ -7,11 +7,28 @@
 use super::camera::SharedSlot;
 use super::crop_tap::CropTap;
 use crate::can::clock::monotonic_ns;
-use crate::node::{ControlInput, Frame, Perception, PerceptionStep};
+use crate::node::{ControlInput, Frame, NodeParams, Perception, PerceptionStep};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::sync::mpsc;
+
+/// Starts [`run`] on the node's `e2e-inference` thread at the period of
+/// `params` (the live node and the node bench wire it through here).
+pub fn spawn(
+    perception: Perception,
+    shared: &Arc<SharedSlot>,
+    tx: mpsc::Sender<ControlInput>,
+    params: &NodeParams,
+    stop: &Arc<AtomicBool>,
+    crop: Option<CropTap>,
+) -> std::io::Result<std::thread::JoinHandle<()>> {
+    let (shared, stop) = (Arc::clone(shared), Arc::clone(stop));
+    let period_ns = params.inference_period_ns();
+    std::thread::Builder::new()
+        .name("e2e-inference".into())
+        .spawn(move || run(perception, shared, tx, period_ns, stop, crop))
+}
 
 /// Runs until `stop` is set.
 pub fn run(

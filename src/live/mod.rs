@@ -290,14 +290,15 @@ pub fn run(params: &Params, opts: &RunOptions) -> Result<RunReport, LiveError> {
         (None, None)
     };
     let perception = Perception::new(pre, model, params.node.max_frame_age_ns());
-    let inf_thread = {
-        let (shared, tx, stop) = (Arc::clone(&shared), ctrl_tx.clone(), Arc::clone(&stop));
-        let period = params.node.inference_period_ns();
-        std::thread::Builder::new()
-            .name("e2e-inference".into())
-            .spawn(move || inference::run(perception, shared, tx, period, stop, crop_tap))
-            .map_err(LiveError::Runtime)?
-    };
+    let inf_thread = inference::spawn(
+        perception,
+        &shared,
+        ctrl_tx.clone(),
+        &params.node,
+        &stop,
+        crop_tap,
+    )
+    .map_err(LiveError::Runtime)?;
     drop(ctrl_tx);
 
     let mut core = ControlCore::new(&params.control_core(), speed, clock.now_ns());
