@@ -164,3 +164,63 @@ fn sample_frames_match_opencv() {
         }
     }
 }
+
+/// JPEGs with restart markers written by OpenCV (`tools/cv2_encode_jpeg.py`,
+/// cv2.IMWRITE_JPEG_RST_INTERVAL): the crop decoder takes only the band of
+/// rows around the crop, on one or two threads, and still gives OpenCV's
+/// tensor for the same file, and exactly the tensor of a full decode.
+#[test]
+fn opencv_jpegs_with_restart_markers_match_opencv() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = root().join("tests/data/frames/straight.png");
+    // One marker per MCU row, per half row, and every 7 MCUs (a row
+    // boundary only every 7 MCU rows).
+    for (interval, first_row) in [(120, 496), (60, 496), (7, 448)] {
+        let jpeg = dir.path().join(format!("rst{interval}.jpg"));
+        let rst = interval.to_string();
+        run_tool(
+            "cv2_encode_jpeg.py",
+            &[
+                png.to_str().unwrap(),
+                jpeg.to_str().unwrap(),
+                "--restart-interval",
+                &rst,
+            ],
+        );
+        let out = dir.path().join("ref.f32");
+        run_tool(
+            "cv2_preprocess.py",
+            &["--out", out.to_str().unwrap(), jpeg.to_str().unwrap()],
+        );
+        let reference = read_f32(&out);
+        let bytes = std::fs::read(&jpeg).unwrap();
+        let mut full = Preprocessor::new(&PreprocessParams {
+            jpeg_decoder: JpegDecoderKind::Turbojpeg,
+            ..PreprocessParams::default()
+        })
+        .unwrap();
+        let full = full.process_encoded(&bytes).unwrap().to_vec();
+        for jpeg_threads in [1, 2] {
+            let mut pre = Preprocessor::new(&PreprocessParams {
+                jpeg_threads,
+                ..PreprocessParams::default()
+            })
+            .unwrap();
+            let ours = pre.process_encoded(&bytes).unwrap().to_vec();
+            let band = pre.last_restart_band().expect("decoded by restart band");
+            assert_eq!(band.first_row, first_row, "interval {interval}");
+            let (d, i) = max_abs_diff(&ours, &reference);
+            let differ = ours.iter().zip(&reference).filter(|(a, b)| a != b).count();
+            eprintln!(
+                "opencv parity, restart interval {interval} MCUs, {jpeg_threads} thread(s), rows {}..{}: max |diff| = {d:.6} at {i}, {differ} elements differ",
+                band.first_row,
+                band.first_row + band.rows
+            );
+            assert!(d <= 1.0 / 255.0 + 1e-7, "interval {interval}: max diff {d}");
+            assert!(
+                ours == full,
+                "interval {interval}: band decode != full decode"
+            );
+        }
+    }
+}

@@ -10,6 +10,7 @@ mod error;
 mod format;
 pub mod jpeg;
 pub mod png;
+pub mod restart;
 mod view;
 
 pub use error::FrameError;

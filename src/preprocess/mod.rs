@@ -3,6 +3,7 @@
 //! bilinear resize to 264x68 with OpenCV `INTER_LINEAR` semantics (bit-exact
 //! with its fixed-point arithmetic), float32 / 255, NCHW `[1, 3, 68, 264]`.
 
+mod banded;
 mod params;
 mod pipeline;
 pub mod resize;

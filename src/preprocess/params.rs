@@ -23,6 +23,10 @@ pub struct PreprocessParams {
     pub output_height: usize,
     /// JPEG decoder; see `docs/performance.md` for the figures behind the default.
     pub jpeg_decoder: JpegDecoderKind,
+    /// Threads for a JPEG with restart markers (1 or 2): with 2, a helper
+    /// thread decodes the lower half of the crop's band. No effect on
+    /// files without restart markers; the pixels are the same either way.
+    pub jpeg_threads: usize,
 }
 
 impl Default for PreprocessParams {
@@ -37,6 +41,7 @@ impl Default for PreprocessParams {
             output_width: 264,
             output_height: 68,
             jpeg_decoder: JpegDecoderKind::default(),
+            jpeg_threads: 1,
         }
     }
 }
@@ -106,6 +111,12 @@ impl PreprocessParams {
                 format!("{} is not in 1..=4096", self.output_height),
             );
         }
+        if !(1..=2).contains(&self.jpeg_threads) {
+            return bad(
+                "jpeg_threads",
+                format!("{} is not in 1..=2", self.jpeg_threads),
+            );
+        }
         let d = self.jpeg_decoder.scale_denom();
         if d > 1
             && [
@@ -162,6 +173,8 @@ mod tests {
             ("preprocess.crop_right", Box::new(|p| p.crop_right = 2000)),
             ("preprocess.output_width", Box::new(|p| p.output_width = 0)),
             ("preprocess.frame_height", Box::new(|p| p.frame_height = 0)),
+            ("preprocess.jpeg_threads", Box::new(|p| p.jpeg_threads = 0)),
+            ("preprocess.jpeg_threads", Box::new(|p| p.jpeg_threads = 3)),
             (
                 "preprocess.jpeg_decoder",
                 Box::new(|p| {

@@ -3,9 +3,13 @@
 
 use crate::camera::jpeg::{scaled, zune_decode_rgb};
 use crate::camera::png::png_decode;
-use crate::camera::{CompressedFormat, FrameError, JpegDecoderKind, PixelView, TurboDecoder};
+use crate::camera::restart::{Band, RestartBands};
+use crate::camera::{
+    CompressedFormat, FrameError, JpegDecoderKind, JpegHeader, PixelView, TurboDecoder,
+};
 use crate::config::InvalidParam;
 
+use super::banded::BandedJpeg;
 use super::{LinearResize, PreprocessParams};
 
 /// Owns the decode buffer, the resize tables and the output tensor.
@@ -20,6 +24,8 @@ pub struct Preprocessor {
     decoded: Vec<u8>,
     tensor: Vec<f32>,
     turbo: TurboDecoder,
+    /// Restart-marker band decoding (see [`super::banded`]).
+    banded: BandedJpeg,
 }
 
 impl Preprocessor {
@@ -49,6 +55,8 @@ impl Preprocessor {
             decoded: vec![0; p.frame_width * p.frame_height * 4],
             tensor: vec![0.0; p.tensor_len()],
             turbo: TurboDecoder::new().map_err(PreprocessInitError::Decoder)?,
+            banded: BandedJpeg::new(p.frame_width, p.frame_height, p.jpeg_threads)
+                .map_err(PreprocessInitError::Decoder)?,
         })
     }
 
@@ -207,11 +215,29 @@ impl Preprocessor {
             | JpegDecoderKind::TurbojpegCropHalf
             | JpegDecoderKind::TurbojpegCropQuarter => {
                 let d = kind.scale_denom();
-                let hdr = tryb!(self.turbo.header(data));
-                tryb!(self.check_size(hdr.width, hdr.height));
                 let (x0, x1, y0, y1) = (p.left / d, p.right / d, p.top / d, p.bottom / d);
-                let region = TurboDecoder::region_covering(&hdr, d, x0, x1, y0, y1);
-                let r = tryb!(self.turbo.decode_rgb(data, d, Some(region), &mut buf));
+                // With restart markers, only the band of rows around the
+                // crop is decoded (see camera::restart and banded.rs).
+                let frame = (self.params.frame_width, self.params.frame_height);
+                let banded = RestartBands::parse(data).and_then(|b| {
+                    let hdr = JpegHeader {
+                        width: b.width,
+                        height: b.height,
+                        mcu_width: b.mcu_width,
+                    };
+                    let region = TurboDecoder::region_covering(&hdr, d, x0, x1, y0, y1);
+                    self.banded
+                        .decode(&mut self.turbo, data, frame, d, region, &mut buf)
+                });
+                let r = match banded {
+                    Some(r) => tryb!(r),
+                    None => {
+                        let hdr = tryb!(self.turbo.header(data));
+                        tryb!(self.check_size(hdr.width, hdr.height));
+                        let region = TurboDecoder::region_covering(&hdr, d, x0, x1, y0, y1);
+                        tryb!(self.turbo.decode_rgb(data, d, Some(region), &mut buf))
+                    }
+                };
                 let view = tryb!(PixelView::in_buffer(
                     r.width,
                     r.height,
@@ -220,14 +246,16 @@ impl Preprocessor {
                     [0, 1, 2],
                     &buf
                 ));
-                let crop = tryb!(view.sub_view(x0 - r.x, y0 - r.y, x1 - x0, y1 - y0).ok_or(
-                    FrameError::WrongSize {
-                        got_width: hdr.width,
-                        got_height: hdr.height,
-                        want_width: scaled(self.params.frame_width, d),
-                        want_height: scaled(self.params.frame_height, d),
-                    }
-                ));
+                let (cx, cy) = (x0 - r.x, y0 - r.y);
+                let crop =
+                    tryb!(view
+                        .sub_view(cx, cy, x1 - x0, y1 - y0)
+                        .ok_or(FrameError::WrongSize {
+                            got_width: self.params.frame_width,
+                            got_height: self.params.frame_height,
+                            want_width: scaled(self.params.frame_width, d),
+                            want_height: scaled(self.params.frame_height, d),
+                        }));
                 let resize = if d == 1 {
                     &mut self.exact
                 } else {
@@ -237,6 +265,14 @@ impl Preprocessor {
             }
         }
         Ok(buf)
+    }
+}
+
+impl Preprocessor {
+    /// The restart-marker band the last JPEG was decoded from (`None`: the
+    /// whole file up to the crop's bottom was entropy-decoded).
+    pub fn last_restart_band(&self) -> Option<Band> {
+        self.banded.last_band()
     }
 }
 
@@ -326,6 +362,83 @@ mod tests {
             pre.process_compressed("tiff", &small),
             Err(FrameError::UnknownFormat(_))
         ));
+    }
+
+    /// A frame with restart markers: the crop paths decode only the band
+    /// around the crop, and give exactly the tensor of the full decode.
+    #[test]
+    fn restart_bands_give_the_full_decode_tensor() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let png = std::fs::read(root.join("tests/data/frames/straight.png")).unwrap();
+        let (w, h) = crate::camera::png::png_dimensions(&png).unwrap();
+        let mut rgba = vec![0u8; w * h * 4];
+        let layout = png_decode(&png, &mut rgba).unwrap();
+        let bpp = layout.bytes_per_pixel;
+        let rgb: Vec<u8> = rgba[..w * h * bpp]
+            .chunks_exact(bpp)
+            .flat_map(|p| [p[0], p[1], p[2]])
+            .collect();
+        // A pattern whose colour changes from row to row, so that a cut
+        // without margin (chroma upsampling without its neighbour) shows.
+        let pattern: Vec<u8> = (0..w * h)
+            .flat_map(|i| {
+                let (x, y) = (i % w, i / w);
+                [
+                    (x * 3 + y * 29) as u8,
+                    ((y * 37) ^ x) as u8,
+                    (x * y / 5) as u8,
+                ]
+            })
+            .collect();
+        for rgb in [rgb, pattern] {
+            check_restart_bands(&rgb, w, h);
+        }
+    }
+
+    fn check_restart_bands(rgb: &[u8], w: usize, h: usize) {
+        use crate::camera::restart::tests::encode_with_restarts;
+        let frame = |kind| PreprocessParams {
+            jpeg_decoder: kind,
+            ..PreprocessParams::default()
+        };
+        let threads = |kind, jpeg_threads| PreprocessParams {
+            jpeg_threads,
+            ..frame(kind)
+        };
+        // Restart markers change only the entropy coding, not the DCT
+        // coefficients: the same pixels without them are the reference.
+        let plain = encode_with_restarts(rgb, w, h, false, 0);
+        let mut full = Preprocessor::new(&frame(JpegDecoderKind::Turbojpeg)).unwrap();
+        let full = full.process_jpeg(&plain).unwrap().to_vec();
+        // One marker per MCU row (120 MCUs), per half row, and every 7 MCUs
+        // (a row boundary only every 7 MCU rows).
+        for (blocks, first_row) in [(120, 496), (60, 496), (7, 448)] {
+            let jpeg = encode_with_restarts(rgb, w, h, false, blocks);
+            for kind in [
+                JpegDecoderKind::TurbojpegCrop,
+                JpegDecoderKind::TurbojpegCropHalf,
+                JpegDecoderKind::TurbojpegCropQuarter,
+            ] {
+                let mut reference = Preprocessor::new(&frame(kind)).unwrap();
+                let want = reference.process_jpeg(&plain).unwrap().to_vec();
+                assert_eq!(reference.last_restart_band(), None);
+                for n in [1, 2] {
+                    let mut pre = Preprocessor::new(&threads(kind, n)).unwrap();
+                    for _ in 0..2 {
+                        let ours = pre.process_jpeg(&jpeg).unwrap().to_vec();
+                        let band = pre.last_restart_band().expect("banded decode");
+                        assert_eq!(band.first_row, first_row, "{blocks} MCUs");
+                        assert!(band.first_row + band.rows < h);
+                        assert!(ours == want, "{blocks} MCUs, {kind:?}, {n} threads");
+                    }
+                }
+                let mut pre = Preprocessor::new(&frame(kind)).unwrap();
+                let ours = pre.process_jpeg(&jpeg).unwrap().to_vec();
+                if kind == JpegDecoderKind::TurbojpegCrop {
+                    assert!(ours == full, "{blocks} MCUs: crop vs full decode");
+                }
+            }
+        }
     }
 
     #[test]
