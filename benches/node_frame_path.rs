@@ -19,6 +19,11 @@
 //!                                       a comma list runs each in turn; `all` = every infer-*.yaml
 //!   NODE_BENCH_CAMERA_HZ / --camera-hz  camera rate, default 30
 //!   NODE_BENCH_INFER_HZ / --infer-hz    node.inference_rate_hz, default 30 (every frame)
+//!   NODE_BENCH_RESTART_ROWS / --restart-rows N
+//!                                       re-write the frames losslessly with a JPEG restart
+//!                                       marker every N MCU rows, default 0 (as recorded: none)
+//!   NODE_BENCH_JPEG_THREADS / --jpeg-threads N
+//!                                       preprocess.jpeg_threads (1 or 2), default the params file's
 //! Prints one JSON line per second (RSS, frames, engaged) and one summary
 //! JSON line per model (`"summary": true`), then a readable table.
 
@@ -183,6 +188,8 @@ struct Opts {
     models: Vec<String>,
     camera_hz: f64,
     infer_hz: f64,
+    restart_rows: u16,
+    jpeg_threads: Option<usize>,
 }
 
 fn opts(root: &Path) -> Opts {
@@ -191,6 +198,8 @@ fn opts(root: &Path) -> Opts {
     let mut model = env("NODE_BENCH_MODEL");
     let mut cam = env("NODE_BENCH_CAMERA_HZ");
     let mut inf = env("NODE_BENCH_INFER_HZ");
+    let mut rst = env("NODE_BENCH_RESTART_ROWS");
+    let mut jt = env("NODE_BENCH_JPEG_THREADS");
     let args: Vec<String> = std::env::args().collect();
     let mut i = 1;
     while i < args.len() {
@@ -200,6 +209,8 @@ fn opts(root: &Path) -> Opts {
             "--model" => model = v,
             "--camera-hz" => cam = v,
             "--infer-hz" => inf = v,
+            "--restart-rows" => rst = v,
+            "--jpeg-threads" => jt = v,
             _ => {
                 i += 1;
                 continue;
@@ -230,6 +241,8 @@ fn opts(root: &Path) -> Opts {
         models,
         camera_hz: num(cam, 30.0),
         infer_hz: num(inf, 30.0),
+        restart_rows: rst.and_then(|s| s.parse().ok()).unwrap_or(0),
+        jpeg_threads: jt.and_then(|s| s.parse().ok()),
     }
 }
 
@@ -251,9 +264,16 @@ fn run_one(root: &Path, name: &str, o: &Opts) -> serde_json::Value {
         .expect("params file");
     params.node.inference_rate_hz = o.infer_hz;
     params.node.validate().expect("node params");
+    if let Some(n) = o.jpeg_threads {
+        params.preprocess.jpeg_threads = n;
+    }
     let frames: Vec<Vec<u8>> = ["left_curve", "right_curve", "shadows", "straight"]
         .iter()
         .map(|n| std::fs::read(root.join(format!("tests/data/frames/{n}.jpg"))).expect("frame"))
+        .map(|f| match o.restart_rows {
+            0 => f,
+            n => e2e_steer::camera::restart::with_restart_rows(&f, n).expect("restart markers"),
+        })
         .collect();
 
     let rss_start = rss_bytes();
@@ -485,6 +505,8 @@ fn run_one(root: &Path, name: &str, o: &Opts) -> serde_json::Value {
         "secs": o.secs,
         "camera_hz": o.camera_hz,
         "inference_rate_hz": o.infer_hz,
+        "jpeg_restart_rows": o.restart_rows,
+        "jpeg_threads": params.preprocess.jpeg_threads,
         "frames_sent": frames_sent.load(Ordering::Relaxed),
         "slot": slot.map(|s| serde_json::json!({"received": s.received, "taken": s.taken, "not_newest": s.not_newest})),
         "commands": commands.load(Ordering::Relaxed),
@@ -528,8 +550,8 @@ fn run_one(root: &Path, name: &str, o: &Opts) -> serde_json::Value {
         )
     };
     println!(
-        "model {name}: {:.0} s, camera {} Hz, inference {} Hz",
-        o.secs, o.camera_hz, o.infer_hz
+        "model {name}: {:.0} s, camera {} Hz, inference {} Hz, JPEG restart rows {}, jpeg_threads {}",
+        o.secs, o.camera_hz, o.infer_hz, o.restart_rows, params.preprocess.jpeg_threads
     );
     println!(
         "  {:<34} {:>6} {:>8} {:>8} {:>8}",

@@ -14,6 +14,9 @@ e2e_steer:
       crop_left: 300
       crop_right: 1620
       jpeg_decoder: turbojpeg_crop
+      # with restart markers in the camera's JPEGs, decode the crop's band on
+      # two threads (no effect without them; docs/performance.md)
+      jpeg_threads: 2
     model:
       path: ../models/ebm.onnx
       formulation: steering

@@ -4,6 +4,8 @@
 #   e2e-steer run --params launch-configs/sim.yaml --can vcan0
 e2e_steer:
   ros__parameters:
+    preprocess:
+      jpeg_threads: 2  # as on the car (lexus.yaml)
     model:
       path: ../models/ebm.onnx
       formulation: steering

@@ -59,7 +59,32 @@ const STALE_AGE_MS: f64 = 500.0;
 /// Pose speed of the publisher's straight line (its default), m/s.
 const POSE_SPEED_M_S: f64 = 8.0;
 const DOMAIN: &str = "23";
-const FRAMES: [&str; 3] = ["straight.jpg", "left_curve.jpg", "right_curve.jpg"];
+/// The camera's frames: two sample JPEGs, and the third re-encoded by OpenCV
+/// with a restart marker per MCU row (so the node decodes only the band of
+/// rows around the crop for it; `tools/cv2_encode_jpeg.py`).
+fn frame_files(dir: &Path) -> Vec<PathBuf> {
+    let frames = repo().join("tests/data/frames");
+    let rst = dir.join("right_curve_rst.jpg");
+    let python = std::env::var("E2E_STEER_PYTHON").expect("E2E_STEER_PYTHON");
+    let st = Command::new(python)
+        .arg(repo().join("tools/cv2_encode_jpeg.py"))
+        .arg(frames.join("right_curve.jpg"))
+        .arg(&rst)
+        .args(["--restart-interval", "120"])
+        .status()
+        .expect("run cv2_encode_jpeg.py");
+    assert!(st.success(), "cv2_encode_jpeg.py failed");
+    vec![
+        frames.join("straight.jpg"),
+        frames.join("left_curve.jpg"),
+        rst,
+    ]
+}
+
+fn name(path: &Path) -> String {
+    path.file_name()
+        .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
+}
 const CROP_TOPIC: &str = "/e2e_steer/cropped_image";
 const MS: i64 = 1_000_000;
 /// Setpoint and stall timeouts of the test (see `params_file`), ms.
@@ -385,15 +410,10 @@ fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one
 
     // The publisher: starts once the node's readers matched its writers.
     let sent_path = d.join("sent.jsonl");
-    let images: Vec<String> = FRAMES
+    let frame_paths = frame_files(d);
+    let images: Vec<String> = frame_paths
         .iter()
-        .map(|f| {
-            repo()
-                .join("tests/data/frames")
-                .join(f)
-                .display()
-                .to_string()
-        })
+        .map(|f| f.display().to_string())
         .collect();
     let mut pub_args: Vec<String> = vec!["publish".into(), "--images".into()];
     pub_args.extend(images);
@@ -530,6 +550,18 @@ fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one
     );
     let got = read_jsonl(&got);
     let logs = log_lines(&node_log);
+    // The node decoded the restart-marker frame by its band, and said so
+    // once (and once that the sample JPEGs have no markers).
+    for (what, say) in [
+        (
+            "with",
+            "camera JPEGs carry restart markers: decoding only rows 496..880",
+        ),
+        ("without", "camera JPEGs carry no restart markers"),
+    ] {
+        let n = logs.iter().filter(|(_, l)| l.contains(say)).count();
+        assert_eq!(n, 1, "log lines for JPEGs {what} restart markers");
+    }
 
     // ---------------------------------------------------------- commands
     let cmds: Vec<Cmd> = got
@@ -589,11 +621,11 @@ fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one
         assert!(
             (a - c.model_angle_rad).abs() <= 1e-9,
             "image {} gave model angles {a} and {}",
-            FRAMES[k],
+            name(&frame_paths[k]),
             c.model_angle_rad
         );
     }
-    check_cropped_images(&got, &fresh, d);
+    check_cropped_images(&got, &fresh, d, &frame_paths);
     let distinct: HashSet<u64> = angle_of.values().map(|a| a.to_bits()).collect();
     assert!(
         distinct.len() >= 2,
@@ -853,14 +885,17 @@ fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one
 /// stamped with a fresh frame's stamp, and its pixels are OpenCV's crop and
 /// INTER_LINEAR resize of that frame (`tools/cv2_preprocess.py`), compared
 /// through the CRC-32 the peer reports.
-fn check_cropped_images(got: &[Value], fresh: &HashMap<i64, &Frame>, dir: &Path) {
+fn check_cropped_images(
+    got: &[Value],
+    fresh: &HashMap<i64, &Frame>,
+    dir: &Path,
+    frames: &[PathBuf],
+) {
     let python = std::env::var("E2E_STEER_PYTHON").expect("E2E_STEER_PYTHON");
     let out = dir.join("cv2_crops.f32");
     let mut cmd = Command::new(python);
     cmd.arg(repo().join("tools/cv2_preprocess.py"));
-    for f in FRAMES {
-        cmd.arg(repo().join("tests/data/frames").join(f));
-    }
+    cmd.args(frames);
     let st = cmd
         .arg("--out")
         .arg(&out)
@@ -886,7 +921,7 @@ fn check_cropped_images(got: &[Value], fresh: &HashMap<i64, &Frame>, dir: &Path)
             crc32fast::hash(&rgb)
         })
         .collect();
-    assert_eq!(expected.len(), FRAMES.len());
+    assert_eq!(expected.len(), frames.len());
     let crops: Vec<&Value> = got
         .iter()
         .filter(|g| g["topic"] == CROP_TOPIC)
@@ -913,7 +948,7 @@ fn check_cropped_images(got: &[Value], fresh: &HashMap<i64, &Frame>, dir: &Path)
             i64_of(&m["data"]["crc32"]) as u32,
             expected[f.k],
             "cropped image of {} differs from OpenCV's",
-            FRAMES[f.k]
+            name(&frames[f.k])
         );
     }
     println!(

@@ -7,7 +7,9 @@
 use super::camera::SharedSlot;
 use super::crop_tap::CropTap;
 use crate::can::clock::monotonic_ns;
-use crate::node::{ControlInput, Frame, NodeParams, Perception, PerceptionStep};
+use crate::node::{
+    CompressedCodec, ControlInput, Frame, NodeParams, PayloadKind, Perception, PerceptionStep,
+};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
@@ -41,6 +43,7 @@ pub fn run(
 ) {
     let mut frame = Frame::default();
     let mut next_tick = monotonic_ns();
+    let mut restart_bands = [false; 2];
     while !stop.load(Ordering::Relaxed) {
         let now = monotonic_ns();
         if now < next_tick {
@@ -72,6 +75,7 @@ pub fn run(
         let step = perception.step(&frame, tick, monotonic_ns, |_| {});
         let input = match step {
             Some(PerceptionStep::Estimate(e)) => {
+                note_restart_bands(&perception, &frame, &mut restart_bands);
                 if let Some(tap) = &crop {
                     tap.offer(perception.preprocessor().tensor(), e.frame_stamp_ns);
                 }
@@ -90,5 +94,39 @@ pub fn run(
         }
         let counters = perception.counters(stats.received, stats.not_newest);
         let _ = tx.try_send(ControlInput::PerceptionCounters(counters));
+    }
+}
+
+/// Logs whether the camera's JPEGs carry restart markers, which decide how
+/// much of each frame is decoded: once for each answer (`logged`: without,
+/// with).
+fn note_restart_bands(perception: &Perception, frame: &Frame, logged: &mut [bool; 2]) {
+    let jpeg = matches!(
+        frame.meta.map(|m| m.kind),
+        Some(PayloadKind::Compressed {
+            codec: CompressedCodec::Jpeg
+        })
+    );
+    if !jpeg {
+        return;
+    }
+    let band = perception.preprocessor().last_restart_band();
+    let done = &mut logged[usize::from(band.is_some())];
+    if std::mem::replace(done, true) {
+        return;
+    }
+    match band {
+        Some(b) => tracing::info!(
+            first_row = b.first_row,
+            rows = b.rows,
+            "camera JPEGs carry restart markers: decoding only rows {}..{}",
+            b.first_row,
+            b.first_row + b.rows
+        ),
+        None => tracing::info!(
+            "camera JPEGs carry no restart markers: every row down to the crop's bottom is \
+             entropy-decoded (restart markers from the camera driver save about 1.2 ms per \
+             frame, docs/performance.md)"
+        ),
     }
 }
