@@ -52,6 +52,8 @@ pub fn run(args: &InferArgs) -> anyhow::Result<()> {
             "model": params.model.path.display().to_string(),
             "optimized": optimized,
             "jpeg_decoder": params.preprocess.jpeg_decoder.name(),
+            // rows decoded by restart-marker band (null: no restart markers)
+            "jpeg_restart_band": pre.last_restart_band().map(|b| [b.first_row, b.first_row + b.rows]),
             "preprocess_us": (t1 - t0).as_micros() as u64,
             "inference_us": (t2 - t1).as_micros() as u64,
         });
