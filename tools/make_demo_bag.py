@@ -27,16 +27,8 @@ from pathlib import Path
 import numpy as np
 from rosbags.rosbag2 import Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-CAN_FRAME_MSG = """std_msgs/Header header
-uint32 id
-bool is_rtr
-bool is_extended
-bool is_error
-uint8 dlc
-uint8[8] data
-"""
+import bag_types
 
 CAMERA_TOPIC = "/interfacea/link2/image/compressed"
 POSE_TOPIC = "/current_pose"
@@ -54,10 +46,7 @@ def main(argv: list[str]) -> int:
     m = json.loads(manifest_path.read_text())
     root = manifest_path.parent
 
-    ts = get_typestore(Stores.ROS2_HUMBLE)
-    ts.register(get_types_from_msg(CAN_FRAME_MSG, "can_msgs/msg/Frame"))
-    T = ts.types["builtin_interfaces/msg/Time"]
-    H = ts.types["std_msgs/msg/Header"]
+    ts = bag_types.typestore()
     CI = ts.types["sensor_msgs/msg/CompressedImage"]
     PS = ts.types["geometry_msgs/msg/PoseStamped"]
     P = ts.types["geometry_msgs/msg/Pose"]
@@ -66,7 +55,7 @@ def main(argv: list[str]) -> int:
     FR = ts.types["can_msgs/msg/Frame"]
 
     def header(ns: int, frame_id: str):
-        return H(stamp=T(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000), frame_id=frame_id)
+        return bag_types.header(ts, ns, frame_id)
 
     records: list[tuple[int, int, str, bytes]] = []  # (log ns, order, topic, cdr)
     order = 0

@@ -31,16 +31,8 @@ import cantools
 import numpy as np
 from rosbags.rosbag2 import Writer
 from rosbags.rosbag2.enums import StoragePlugin
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-CAN_FRAME_MSG = """std_msgs/Header header
-uint32 id
-bool is_rtr
-bool is_extended
-bool is_error
-uint8 dlc
-uint8[8] data
-"""
+import bag_types
 
 T0_NS = 1_700_000_000_000_000_000
 DURATION_S = 40.0
@@ -78,21 +70,18 @@ def main() -> int:
     vsr = db.get_message_by_name("VEHICLE_SPEED_RPT")
     grpt = db.get_message_by_name("GLOBAL_RPT")
     srpt = db.get_message_by_name("STEERING_RPT")
-    ts = get_typestore(Stores.ROS2_HUMBLE)
-    ts.register(get_types_from_msg(CAN_FRAME_MSG, "can_msgs/msg/Frame"))
+    ts = bag_types.typestore()
     PS = ts.types["geometry_msgs/msg/PoseStamped"]
     P = ts.types["geometry_msgs/msg/Pose"]
     PT = ts.types["geometry_msgs/msg/Point"]
     Q = ts.types["geometry_msgs/msg/Quaternion"]
-    H = ts.types["std_msgs/msg/Header"]
-    TM = ts.types["builtin_interfaces/msg/Time"]
     FR = ts.types["can_msgs/msg/Frame"]
     F64 = ts.types["std_msgs/msg/Float64"]
     rng = random.Random(5)
     poses = integrate()
 
     def header(stamp_ns: int, frame: str):
-        return H(stamp=TM(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000), frame_id=frame)
+        return bag_types.header(ts, stamp_ns, frame)
 
     def frame(stamp_ns, can_id, payload, rtr=False):
         data = np.zeros(8, dtype=np.uint8)

@@ -33,16 +33,8 @@ from pathlib import Path
 import numpy as np
 from rosbags.rosbag2 import Writer
 from rosbags.rosbag2.enums import StoragePlugin
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-CAN_FRAME_MSG = """std_msgs/Header header
-uint32 id
-bool is_rtr
-bool is_extended
-bool is_error
-uint8 dlc
-uint8[8] data
-"""
+import bag_types
 
 
 def main(argv: list[str]) -> int:
@@ -52,13 +44,10 @@ def main(argv: list[str]) -> int:
     spec_path, out = Path(argv[1]), Path(argv[2])
     spec = json.loads(spec_path.read_text())
     root = spec_path.parent
-    ts = get_typestore(Stores.ROS2_HUMBLE)
-    ts.register(get_types_from_msg(CAN_FRAME_MSG, "can_msgs/msg/Frame"))
-    T = ts.types["builtin_interfaces/msg/Time"]
-    H = ts.types["std_msgs/msg/Header"]
+    ts = bag_types.typestore()
 
     def header(ns: int, frame_id: str = ""):
-        return H(stamp=T(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000), frame_id=frame_id)
+        return bag_types.header(ts, ns, frame_id)
 
     def build(m: dict):
         t = m["type"]

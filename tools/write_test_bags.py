@@ -52,17 +52,10 @@ import numpy as np
 from rosbags.rosbag2 import Reader, Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
 from rosbags.rosbag2.storage_mcap import McapWriter
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosbags.typesys import Stores
 from ruamel.yaml import YAML
 
-CAN_FRAME_MSG = """std_msgs/Header header
-uint32 id
-bool is_rtr
-bool is_extended
-bool is_error
-uint8 dlc
-uint8[8] data
-"""
+import bag_types
 
 CHUNK_BYTES = 64 * 1024
 T0_NS = 1_700_000_000_000_000_000 + 123_456_789
@@ -77,9 +70,7 @@ TOPICS = {
 
 
 def make_typestore():
-    ts = get_typestore(Stores.ROS2_JAZZY)
-    ts.register(get_types_from_msg(CAN_FRAME_MSG, "can_msgs/msg/Frame"))
-    return ts
+    return bag_types.typestore(Stores.ROS2_JAZZY)
 
 
 def f64_bits(v: float) -> int:
@@ -93,14 +84,11 @@ def time_fields(ns: int) -> dict:
 
 def make_series(ts, rng: random.Random) -> list[dict]:
     """The message series: dicts with topic, type, log_time_ns, fields, cdr."""
-    T = ts.types["builtin_interfaces/msg/Time"]
-    H = ts.types["std_msgs/msg/Header"]
     out = []
 
     def header(stamp_ns: int, frame_id: str):
-        t = time_fields(stamp_ns)
-        return H(stamp=T(sec=t["sec"], nanosec=t["nanosec"]), frame_id=frame_id), {
-            "stamp": t,
+        return bag_types.header(ts, stamp_ns, frame_id), {
+            "stamp": time_fields(stamp_ns),
             "frame_id": frame_id,
         }
 
@@ -315,20 +303,18 @@ def write_big(out: Path, seconds: int) -> None:
     incompressible bytes, like real JPEG), 100 Hz CAN, 50 Hz pose, in MCAP
     (plain and zstd) and sqlite3."""
     ts = make_typestore()
-    T = ts.types["builtin_interfaces/msg/Time"]
-    H = ts.types["std_msgs/msg/Header"]
     CI = ts.types["sensor_msgs/msg/CompressedImage"]
     FR = ts.types["can_msgs/msg/Frame"]
     rng = np.random.default_rng(7)
     msgs = []
     for i in range(seconds * 30):
         t = T0_NS + i * 33_333_333
-        h = H(stamp=T(sec=t // 10**9, nanosec=t % 10**9), frame_id="camera")
+        h = bag_types.header(ts, t, "camera")
         data = rng.integers(0, 256, 400_000, dtype=np.uint8)
         msgs.append((t, "/camera/image_raw/compressed", ts.serialize_cdr(CI(header=h, format="jpeg", data=data), TOPICS["/camera/image_raw/compressed"])))
     for i in range(seconds * 100):
         t = T0_NS + i * 10_000_000
-        h = H(stamp=T(sec=t // 10**9, nanosec=t % 10**9), frame_id="pacmod")
+        h = bag_types.header(ts, t, "pacmod")
         m = FR(header=h, id=0x22C, is_rtr=False, is_extended=False, is_error=False, dlc=8, data=np.zeros(8, dtype=np.uint8))
         msgs.append((t, "/pacmod/can_tx", ts.serialize_cdr(m, TOPICS["/pacmod/can_tx"])))
     msgs.sort(key=lambda m: m[0])
