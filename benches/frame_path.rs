@@ -3,8 +3,10 @@
 //! Run: `cargo bench --bench frame_path` (single-threaded: tract runs on the
 //! calling thread). p50/p99 latencies: `cargo bench --bench latency`.
 
+mod common;
+
 use std::hint::black_box;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use e2e_steer::camera::JpegDecoderKind;
@@ -21,26 +23,10 @@ fn frame() -> Vec<u8> {
 }
 
 fn configs() -> Vec<(String, Params)> {
-    let mut out = Vec::new();
-    let mut files: Vec<_> = std::fs::read_dir(root().join("launch-configs"))
-        .expect("launch-configs")
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.file_name()
-                .is_some_and(|n| n.to_string_lossy().starts_with("infer-"))
-        })
-        .collect();
-    files.sort();
-    for f in files {
-        let name = f
-            .file_stem()
-            .unwrap()
-            .to_string_lossy()
-            .trim_start_matches("infer-")
-            .to_string();
-        out.push((name, Params::from_file(Path::new(&f)).expect("params")));
-    }
-    out
+    common::infer_configs(&root())
+        .into_iter()
+        .map(|(name, f)| (name, Params::from_file(&f).expect("params")))
+        .collect()
 }
 
 fn jpeg_to_tensor(c: &mut Criterion) {

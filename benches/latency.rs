@@ -4,6 +4,8 @@
 //! Prints one JSON object per line: wall-time p50/p99 and process-CPU-time
 //! p50/p99 (`cpu_*`, insensitive to other processes on a shared machine).
 
+mod common;
+
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -74,22 +76,7 @@ fn main() {
         summary(kind.name(), "jpeg_to_tensor", us, cpu);
     }
 
-    let mut files: Vec<_> = std::fs::read_dir(root.join("launch-configs"))
-        .expect("launch-configs")
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.file_name()
-                .is_some_and(|n| n.to_string_lossy().starts_with("infer-"))
-        })
-        .collect();
-    files.sort();
-    for f in files {
-        let name = f
-            .file_stem()
-            .unwrap()
-            .to_string_lossy()
-            .trim_start_matches("infer-")
-            .to_string();
+    for (name, f) in common::infer_configs(&root) {
         let params = Params::from_file(&f).expect("params");
         let mut pre = Preprocessor::new(&params.preprocess).expect("preprocessor");
         let mut model = SteeringModel::load(&params.model).expect("model");

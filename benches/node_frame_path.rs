@@ -27,6 +27,8 @@
 //! Prints one JSON line per second (RSS, frames, engaged) and one summary
 //! JSON line per model (`"summary": true`), then a readable table.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -221,18 +223,10 @@ fn opts(root: &Path) -> Opts {
     let num = |v: Option<String>, d: f64| v.and_then(|s| s.parse().ok()).unwrap_or(d);
     let model = model.unwrap_or_else(|| "ebm".into());
     let models = if model == "all" {
-        let mut v: Vec<String> = std::fs::read_dir(root.join("launch-configs"))
-            .expect("launch-configs")
-            .filter_map(|e| e.ok())
-            .filter_map(|e| {
-                let n = e.file_name().to_string_lossy().to_string();
-                n.strip_prefix("infer-")
-                    .and_then(|n| n.strip_suffix(".yaml"))
-                    .map(str::to_string)
-            })
-            .collect();
-        v.sort();
-        v
+        common::infer_configs(root)
+            .into_iter()
+            .map(|(n, _)| n)
+            .collect()
     } else {
         model.split(',').map(str::to_string).collect()
     };
