@@ -1,6 +1,11 @@
 //! p50 / p99 latency of JPEG 1920x1208 -> angle, one thread, per model file
 //! and per JPEG decoder (the targets: p50 <= 5 ms, p99 <= 8 ms).
 //! Run: `cargo bench --bench latency` (env LATENCY_ITERS, default 300).
+//! The crop decoder also runs on the frames rewritten losslessly with a
+//! restart marker per MCU row, with `jpeg_threads` 1 and 2
+//! (`turbojpeg_crop+rst`, `turbojpeg_crop+rst+2t`). With LATENCY_SLEEP_MS=N
+//! every iteration first sleeps N ms, as the node's inference thread does
+//! between camera frames (the idle penalty, docs/performance.md).
 //! Prints one JSON object per line: wall-time p50/p99 and process-CPU-time
 //! p50/p99 (`cpu_*`, insensitive to other processes on a shared machine).
 
@@ -9,6 +14,7 @@ mod common;
 use std::path::PathBuf;
 use std::time::Instant;
 
+use e2e_steer::camera::restart::with_restart_rows;
 use e2e_steer::camera::JpegDecoderKind;
 use e2e_steer::config::Params;
 use e2e_steer::model::SteeringModel;
@@ -53,19 +59,49 @@ fn main() {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(300);
+    let sleep = std::time::Duration::from_millis(
+        std::env::var("LATENCY_SLEEP_MS")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(0),
+    );
+    let pause = || {
+        if !sleep.is_zero() {
+            std::thread::sleep(sleep);
+        }
+    };
     let frames: Vec<Vec<u8>> = ["left_curve", "right_curve", "shadows", "straight"]
         .iter()
         .map(|n| std::fs::read(root.join(format!("tests/data/frames/{n}.jpg"))).expect("frame"))
         .collect();
+    let rst_frames: Vec<Vec<u8>> = frames
+        .iter()
+        .map(|f| with_restart_rows(f, 1).expect("restart markers"))
+        .collect();
 
-    for kind in JpegDecoderKind::ALL {
+    let mut cases: Vec<(String, JpegDecoderKind, usize, &[Vec<u8>])> = JpegDecoderKind::ALL
+        .iter()
+        .map(|k| (k.name().to_string(), *k, 1, frames.as_slice()))
+        .collect();
+    for threads in [1, 2] {
+        let suffix = if threads == 1 { "" } else { "+2t" };
+        cases.push((
+            format!("turbojpeg_crop+rst{suffix}"),
+            JpegDecoderKind::TurbojpegCrop,
+            threads,
+            rst_frames.as_slice(),
+        ));
+    }
+    for (label, kind, jpeg_threads, frames) in cases {
         let params = PreprocessParams {
             jpeg_decoder: kind,
+            jpeg_threads,
             ..PreprocessParams::default()
         };
         let mut pre = Preprocessor::new(&params).expect("preprocessor");
         let (mut us, mut cpu) = (Vec::with_capacity(iters), Vec::with_capacity(iters));
         for i in 0..iters + 10 {
+            pause();
             let (c, t) = (cpu_us(), Instant::now());
             pre.process_jpeg(&frames[i % frames.len()]).expect("decode");
             if i >= 10 {
@@ -73,7 +109,7 @@ fn main() {
                 cpu.push(cpu_us() - c);
             }
         }
-        summary(kind.name(), "jpeg_to_tensor", us, cpu);
+        summary(&label, "jpeg_to_tensor", us, cpu);
     }
 
     for (name, f) in common::infer_configs(&root) {
@@ -83,6 +119,7 @@ fn main() {
         let (mut total, mut infer) = (Vec::with_capacity(iters), Vec::with_capacity(iters));
         let (mut cpu_total, mut cpu_infer) = (Vec::with_capacity(iters), Vec::with_capacity(iters));
         for i in 0..iters + 10 {
+            pause();
             let (c0, t0) = (cpu_us(), Instant::now());
             let tensor = pre.process_jpeg(&frames[i % frames.len()]).expect("decode");
             let (c1, t1) = (cpu_us(), Instant::now());
