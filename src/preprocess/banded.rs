@@ -14,7 +14,7 @@ use std::thread::JoinHandle;
 
 use crate::camera::jpeg::{scaled, DecodeRegion};
 use crate::camera::restart::{Band, RestartBands};
-use crate::camera::{FrameError, TurboDecoder};
+use crate::camera::{FrameError, JpegHeader, TurboDecoder};
 
 /// The decode of one restart band: `out` receives rows of `region.width * 3`
 /// bytes for `region` (in frame coordinates at 1/`denom` scale).
@@ -49,7 +49,9 @@ impl BandedJpeg {
         self.last
     }
 
-    /// Decodes `region` of `data` through restart bands into `out`. `None`
+    /// Decodes the crop `x0..x1`, `y0..y1` (at 1/`denom` scale, with the
+    /// margin of [`TurboDecoder::region_covering`]) of `data` through
+    /// restart bands into `out`, and returns the region `out` holds. `None`
     /// when the file has no usable restart markers (or they are damaged):
     /// the caller then decodes the file itself, which reports any damage.
     pub fn decode(
@@ -58,7 +60,7 @@ impl BandedJpeg {
         data: &[u8],
         frame: (usize, usize),
         denom: usize,
-        region: DecodeRegion,
+        (x0, x1, y0, y1): (usize, usize, usize, usize),
         out: &mut [u8],
     ) -> Option<Result<DecodeRegion, FrameError>> {
         self.last = None;
@@ -66,6 +68,12 @@ impl BandedJpeg {
         if (bands.width, bands.height) != frame {
             return None;
         }
+        let header = JpegHeader {
+            width: bands.width,
+            height: bands.height,
+            mcu_width: bands.mcu_width,
+        };
+        let region = TurboDecoder::region_covering(&header, denom, x0, x1, y0, y1);
         let (top, bottom) = (region.y * denom, (region.y + region.height) * denom);
         let band = bands.band(top, bottom);
         if band.rows == bands.height {

@@ -3,10 +3,8 @@
 
 use crate::camera::jpeg::{scaled, zune_decode_rgb};
 use crate::camera::png::png_decode;
-use crate::camera::restart::{Band, RestartBands};
-use crate::camera::{
-    CompressedFormat, FrameError, JpegDecoderKind, JpegHeader, PixelView, TurboDecoder,
-};
+use crate::camera::restart::Band;
+use crate::camera::{CompressedFormat, FrameError, JpegDecoderKind, PixelView, TurboDecoder};
 use crate::config::InvalidParam;
 
 use super::banded::BandedJpeg;
@@ -219,16 +217,10 @@ impl Preprocessor {
                 // With restart markers, only the band of rows around the
                 // crop is decoded (see camera::restart and banded.rs).
                 let frame = (self.params.frame_width, self.params.frame_height);
-                let banded = RestartBands::parse(data).and_then(|b| {
-                    let hdr = JpegHeader {
-                        width: b.width,
-                        height: b.height,
-                        mcu_width: b.mcu_width,
-                    };
-                    let region = TurboDecoder::region_covering(&hdr, d, x0, x1, y0, y1);
-                    self.banded
-                        .decode(&mut self.turbo, data, frame, d, region, &mut buf)
-                });
+                let crop = (x0, x1, y0, y1);
+                let banded = self
+                    .banded
+                    .decode(&mut self.turbo, data, frame, d, crop, &mut buf);
                 let r = match banded {
                     Some(r) => tryb!(r),
                     None => {
@@ -431,6 +423,9 @@ mod tests {
                         assert!(band.first_row + band.rows < h);
                         assert!(ours == want, "{blocks} MCUs, {kind:?}, {n} threads");
                     }
+                    // A frame without restart markers after one with them.
+                    assert!(pre.process_jpeg(&plain).unwrap() == want.as_slice());
+                    assert_eq!(pre.last_restart_band(), None, "{kind:?}");
                 }
                 let mut pre = Preprocessor::new(&frame(kind)).unwrap();
                 let ours = pre.process_jpeg(&jpeg).unwrap().to_vec();
