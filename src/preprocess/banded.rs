@@ -79,7 +79,7 @@ impl BandedJpeg {
         if band.rows == bands.height {
             return None;
         }
-        let seam = self.seam(&bands, denom, top, bottom);
+        let seam = seam(&bands, denom, top, bottom);
         let result = match (seam, self.helper.as_ref()) {
             (Some(seam), Some(helper)) => {
                 let upper = bands.band(top, seam + bands.mcu_height);
@@ -119,19 +119,19 @@ impl BandedJpeg {
         };
         Some(result)
     }
+}
 
-    /// Where to split `top..bottom` between the two threads: a restart row
-    /// boundary near the middle with at least two MCU rows on either side,
-    /// at full scale only.
-    fn seam(&self, bands: &RestartBands, denom: usize, top: usize, bottom: usize) -> Option<usize> {
-        if denom != 1 || self.helper.is_none() {
-            return None;
-        }
-        let unit = bands.mcu_height * bands.row_step();
-        let seam = (top + bottom) / 2 / unit * unit;
-        let margin = 2 * bands.mcu_height;
-        (seam >= top + margin && seam + margin <= bottom).then_some(seam)
+/// Where to split `top..bottom` between the two threads: a restart row
+/// boundary near the middle with at least two MCU rows on either side, at
+/// full scale only.
+fn seam(bands: &RestartBands, denom: usize, top: usize, bottom: usize) -> Option<usize> {
+    if denom != 1 {
+        return None;
     }
+    let unit = bands.mcu_height * bands.row_step();
+    let seam = (top + bottom) / 2 / unit * unit;
+    let margin = 2 * bands.mcu_height;
+    (seam >= top + margin && seam + margin <= bottom).then_some(seam)
 }
 
 /// Decodes `rows` (frame coordinates at 1/`denom` scale) of the band JPEG
