@@ -112,13 +112,15 @@ impl LinearResize {
     ) {
         let row = src.row(y);
         let bpp = src.bytes_per_pixel();
-        let offs = src.rgb_offsets();
+        let [r, g, b] = src.rgb_offsets();
+        // PixelView guarantees r, g, b < bpp and rows of width * bpp bytes;
+        // xofs < in_w is checked by run.
         for ((&[x0, x1], &[a0, a1]), o) in xofs.iter().zip(alpha).zip(out.chunks_exact_mut(3)) {
-            let p0 = x0 * bpp;
-            let p1 = x1 * bpp;
-            for c in 0..3 {
-                o[c] = row[p0 + offs[c]] as i32 * a0 + row[p1 + offs[c]] as i32 * a1;
-            }
+            let p0 = &row[x0 * bpp..x0 * bpp + bpp];
+            let p1 = &row[x1 * bpp..x1 * bpp + bpp];
+            o[0] = p0[r] as i32 * a0 + p1[r] as i32 * a1;
+            o[1] = p0[g] as i32 * a0 + p1[g] as i32 * a1;
+            o[2] = p0[b] as i32 * a0 + p1[b] as i32 * a1;
         }
     }
 
@@ -152,13 +154,16 @@ impl LinearResize {
             }
             let [b0, b1] = self.beta[dy];
             let base = dy * self.out_w;
-            for dx in 0..self.out_w {
-                for c in 0..3 {
-                    let i = dx * 3 + c;
-                    let v0 = (b0 * (self.h0[i] >> 4)) >> 16;
-                    let v1 = (b1 * (self.h1[i] >> 4)) >> 16;
-                    let v = ((v0 + v1 + 2) >> 2).clamp(0, 255) as usize;
-                    out[c * plane + base + dx] = self.to_f32[v];
+            for c in 0..3 {
+                let dst = &mut out[c * plane + base..c * plane + base + self.out_w];
+                let rows = self.h0[c..]
+                    .iter()
+                    .step_by(3)
+                    .zip(self.h1[c..].iter().step_by(3));
+                for (d, (&s0, &s1)) in dst.iter_mut().zip(rows) {
+                    let v0 = (b0 * (s0 >> 4)) >> 16;
+                    let v1 = (b1 * (s1 >> 4)) >> 16;
+                    *d = self.to_f32[((v0 + v1 + 2) >> 2).clamp(0, 255) as usize];
                 }
             }
         }
