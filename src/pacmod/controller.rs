@@ -100,8 +100,7 @@ impl PacmodController {
         let ms = PacmodParams::ms;
         let period_ns = ms(params.command_period_ms).max(1);
         let mut sched =
-            CommandScheduler::new(period_ns, params.frame_spacing_us.saturating_mul(1000))
-                .with_quiet_margin(params.quiet_margin_us.saturating_mul(1000));
+            CommandScheduler::new(period_ns, params.frame_spacing_us.saturating_mul(1000));
         sched.activate(CommandSlot::Steering, now_ns);
         Self {
             codec: Codec::new(params.dbc_version),

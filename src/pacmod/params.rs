@@ -22,10 +22,6 @@ pub struct PacmodParams {
     pub command_period_ms: u64,
     /// Minimum spacing between two frames the node sends, us (>= 500).
     pub frame_spacing_us: u64,
-    /// Quiet window around the expected next fresh steering setpoint, us on
-    /// either side: periodic re-sends wait so that they do not hold the
-    /// fresh STEERING_CMD back by the spacing (0: off). See `scheduler`.
-    pub quiet_margin_us: u64,
     /// GLOBAL_RPT / STEERING_RPT older than this disengages, ms.
     pub report_timeout_ms: u64,
     /// A steering setpoint older than this disengages, ms.
@@ -52,7 +48,6 @@ impl Default for PacmodParams {
             rotation_rate_rad_s: 3.0,
             command_period_ms: 33,
             frame_spacing_us: 1000,
-            quiet_margin_us: 3000,
             report_timeout_ms: 100,
             setpoint_timeout_ms: 250,
             engage_timeout_ms: 1000,
@@ -119,12 +114,6 @@ impl PacmodParams {
             "frame_spacing_us",
             self.frame_spacing_us,
             "500 <= x <= command_period/8 (five commands must fit in one period)",
-        )?;
-        check(
-            self.quiet_margin_us <= self.command_period_ms * 1000 / 8,
-            "quiet_margin_us",
-            self.quiet_margin_us,
-            "0 (off) <= x <= command_period/8 (a re-send waits at most spacing + 2 x margin)",
         )?;
         check(
             self.report_timeout_ms >= 20 && self.report_timeout_ms <= 1000,
@@ -196,11 +185,6 @@ mod tests {
             ..Default::default()
         };
         assert_eq!(p.validate().unwrap_err().key, "frame_spacing_us");
-        let p = PacmodParams {
-            quiet_margin_us: 5000,
-            ..Default::default()
-        };
-        assert_eq!(p.validate().unwrap_err().key, "quiet_margin_us");
     }
 
     #[test]
