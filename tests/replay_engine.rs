@@ -83,7 +83,6 @@ struct Synthetic {
     frames: Vec<(u64, u64)>,
     /// (log time, decoded MANUAL_INPUT) of the recorded STEERING_RPT.
     truth: Vec<(u64, f64)>,
-    last_log_ns: u64,
 }
 
 /// 36 camera frames at 30 Hz (sample JPEGs, cycled), four of them with
@@ -115,7 +114,6 @@ fn synthetic() -> &'static Synthetic {
         }
         let last_frame_log = frames.last().unwrap().1;
         let mut t = T0 - 60 * MS;
-        let mut last_log_ns = 0;
         while t <= last_frame_log + 250 * MS {
             let g = codec.encode(&Message::GlobalRpt(GlobalRpt::default()), &mut st);
             let s = codec.encode(
@@ -144,7 +142,6 @@ fn synthetic() -> &'static Synthetic {
                 msgs.push(json!({"topic": POSE, "type": "geometry_msgs/msg/PoseStamped",
                     "log_ns": t + MS, "stamp_ns": t, "x": 1.0, "y": 2.0, "yaw": 0.5}));
             }
-            last_log_ns = t + CAN_DELAY_NS;
             t += 20 * MS;
         }
         let spec = dir.path().join("spec.json");
@@ -155,7 +152,6 @@ fn synthetic() -> &'static Synthetic {
             dir,
             frames,
             truth,
-            last_log_ns,
         }
     })
 }
@@ -212,30 +208,30 @@ fn replay_synthetic() -> &'static ReplayOutput {
 }
 
 /// The expected status of every frame, computed in batch from the times
-/// alone: ticks at t0 + k * period from the first frame's log time; a tick
-/// takes the last frame that arrived since the previous tick (a frame at a
-/// tick's instant arrives first); a taken frame older than the maximum age
-/// at its tick is stale; frames after the last tick are not taken.
-fn expected_status(frames: &[(u64, u64)], period: u64, max_age: u64, end: u64) -> Vec<FrameStatus> {
-    let t0 = frames[0].1;
-    let tick_of = |log: u64| (log - t0).div_ceil(period);
-    let mut out = vec![FrameStatus::NotNewest; frames.len()];
-    for (i, &(stamp, log)) in frames.iter().enumerate() {
-        let k = tick_of(log);
-        let last_in_group = frames
-            .get(i + 1)
-            .is_none_or(|&(_, next)| tick_of(next) != k);
-        if !last_in_group {
+/// alone, by the rule of `node::rate` as documented: the first frame is
+/// taken; after a frame is taken, the next is due one period later and a
+/// frame is taken on arrival from `period / 8` before that (the schedule
+/// then moves on by a period, or to the frame taken if that is later); a
+/// taken frame older than the maximum age is stale; a frame not taken is
+/// overwritten by the next (not newest), or is still waiting at the end.
+fn expected_status(frames: &[(u64, u64)], period: u64, max_age: u64) -> Vec<FrameStatus> {
+    let mut due: Option<u64> = None;
+    let mut out = Vec::with_capacity(frames.len());
+    for &(stamp, log) in frames {
+        let taken = due.is_none_or(|d| log + period / 8 >= d);
+        if !taken {
+            out.push(FrameStatus::NotNewest);
             continue;
         }
-        let tick = t0 + k * period;
-        out[i] = if tick > end {
-            FrameStatus::EndOfReplay
-        } else if tick - stamp.min(log) > max_age {
+        due = Some(due.map_or(log + period, |d| (d + period).max(log)));
+        out.push(if log - stamp.min(log) > max_age {
             FrameStatus::Stale
         } else {
             FrameStatus::Used
-        };
+        });
+    }
+    if out.last() == Some(&FrameStatus::NotNewest) {
+        *out.last_mut().unwrap() = FrameStatus::EndOfReplay;
     }
     out
 }
@@ -250,7 +246,6 @@ fn frames_are_dropped_as_on_the_car_not_newest_and_stale() {
         &s.frames,
         p.node.inference_period_ns(),
         p.node.max_frame_age_ns(),
-        s.last_log_ns,
     );
     let got: Vec<FrameStatus> = out.frames.iter().map(|f| f.status).collect();
     assert_eq!(got, want);

@@ -1,6 +1,7 @@
-//! The inference thread: at the configured rate it takes the newest frame
-//! from the slot (waiting for one if none is there), runs the perception
-//! half and hands the result to the control loop. It never queues frames.
+//! The inference thread: it takes the newest frame from the slot as soon as
+//! it arrives, at most at the configured rate ([`FrameRateGate`]), runs the
+//! perception half and hands the result to the control loop. It never
+//! queues frames.
 //! With a [`CropTap`] it also hands the model's input to the
 //! `/e2e_steer/cropped_image` publisher (never waiting for it).
 
@@ -8,7 +9,8 @@ use super::camera::SharedSlot;
 use super::crop_tap::CropTap;
 use crate::can::clock::monotonic_ns;
 use crate::node::{
-    CompressedCodec, ControlInput, Frame, NodeParams, PayloadKind, Perception, PerceptionStep,
+    CompressedCodec, ControlInput, Frame, FrameRateGate, NodeParams, PayloadKind, Perception,
+    PerceptionStep,
 };
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -42,24 +44,21 @@ pub fn run(
     crop: Option<CropTap>,
 ) {
     let mut frame = Frame::default();
-    let mut next_tick = monotonic_ns();
+    let mut gate = FrameRateGate::new(period_ns);
     let mut restart_bands = [false; 2];
     while !stop.load(Ordering::Relaxed) {
-        let now = monotonic_ns();
-        if now < next_tick {
-            std::thread::sleep(Duration::from_nanos(next_tick - now));
-        }
-        // Take the newest frame; if none has arrived since the last take,
-        // wait for one (at most a period, to keep checking `stop`).
+        // Take the newest frame if the gate admits it; else wait for the
+        // next one (at most a period, to keep checking `stop`).
         let (taken, stats) = {
             let Ok(mut slot) = shared.slot.lock() else {
                 return;
             };
-            let mut taken = slot.take_into(&mut frame);
+            let since = gate.earliest_recv_ns();
+            let mut taken = slot.take_received_since(since, &mut frame);
             if !taken {
                 let timeout = Duration::from_nanos(period_ns);
                 if let Ok((mut s, _)) = shared.fresh.wait_timeout(slot, timeout) {
-                    taken = s.take_into(&mut frame);
+                    taken = s.take_received_since(since, &mut frame);
                     slot = s;
                 } else {
                     return;
@@ -67,11 +66,13 @@ pub fn run(
             }
             (taken, slot.stats())
         };
-        let tick = monotonic_ns();
-        next_tick = next_tick.saturating_add(period_ns).max(tick);
         if !taken {
             continue;
         }
+        if let Some(meta) = frame.meta {
+            gate.taken(meta.recv_ns);
+        }
+        let tick = monotonic_ns();
         let step = perception.step(&frame, tick, monotonic_ns, |_| {});
         let input = match step {
             Some(PerceptionStep::Estimate(e)) => {

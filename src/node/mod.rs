@@ -4,11 +4,13 @@
 //! - [`watchdog`]: camera silence and inference stall;
 //! - [`control`]: the control half (estimates -> PACMod commands), a sans-IO CAN endpoint;
 //! - [`perception`]: the perception half (newest frame -> staleness -> model -> estimate);
-//! - [`params`]: the `node:` parameters.
+//! - [`params`]: the `node:` parameters;
+//! - [`rate`]: which frames the inference loop takes at its rate.
 
 pub mod control;
 pub mod params;
 pub mod perception;
+pub mod rate;
 pub mod slot;
 pub mod watchdog;
 
@@ -18,6 +20,7 @@ pub use control::{
 };
 pub use params::NodeParams;
 pub use perception::{Perception, PerceptionStep};
+pub use rate::FrameRateGate;
 pub use slot::{
     CompressedCodec, Frame, FrameId, FrameMeta, FrameSlot, PayloadKind, RawEncoding, SlotStats,
 };

@@ -226,6 +226,16 @@ impl FrameSlot {
         }
     }
 
+    /// As [`Self::take_into`], but only a frame received at or after
+    /// `since_ns` (see [`super::FrameRateGate`]); an older one stays until
+    /// the next frame replaces it.
+    pub fn take_received_since(&mut self, since_ns: u64, out: &mut Frame) -> bool {
+        match self.pending {
+            Some(meta) if meta.recv_ns >= since_ns => self.take_into(out),
+            _ => false,
+        }
+    }
+
     pub fn stats(&self) -> SlotStats {
         self.stats
     }

@@ -8,9 +8,10 @@
 //! - a camera message is put into the slot at its log time (the receive
 //!   time), with `stamp_age = log time - header stamp`, and reported to the
 //!   control core as [`ControlInput::FrameSeen`];
-//! - the inference loop ticks every `node.inference_rate_hz` period from the
-//!   first camera frame: it takes the newest frame (a frame overwritten
-//!   before a tick was dropped as *not newest*, exactly as on the car), runs
+//! - the inference loop takes a frame the moment it arrives if the rate gate
+//!   of `node.inference_rate_hz` admits it ([`FrameRateGate`], as on the
+//!   car; the other frames are overwritten in the slot and dropped as *not
+//!   newest*). That instant is the inference tick: it runs
 //!   [`Perception::step`] with `now` = the tick (stale frames are dropped by
 //!   the same rule), and hands the estimate, failure and counters to the
 //!   control core;
@@ -34,9 +35,9 @@ use crate::can::{CanFrame, TimedFrame};
 use crate::model::{Distribution, Grid, GridKind, Prediction};
 use crate::msgs::{CanFrameMsg, CompressedImage, Float64, Image, PoseStamped, RosType};
 use crate::node::{
-    CompressedCodec, ControlCore, ControlCoreParams, ControlInput, Frame, FrameId, FrameSlot,
-    NodeOutput, PayloadKind, Perception, PerceptionCounters, PerceptionFailure, PerceptionStep,
-    RawEncoding, SlotStats,
+    CompressedCodec, ControlCore, ControlCoreParams, ControlInput, Frame, FrameId, FrameRateGate,
+    FrameSlot, NodeOutput, PayloadKind, Perception, PerceptionCounters, PerceptionFailure,
+    PerceptionStep, RawEncoding, SlotStats,
 };
 use crate::pacmod::{Codec, Message, MessageKind, PacmodCounters};
 
@@ -311,7 +312,8 @@ pub struct ReplayEngine<'o, C: FnMut() -> u64> {
     taken: Frame,
     codec: Codec,
     opts: EngineOptions,
-    period_ns: u64,
+    /// Which frames the inference loop takes (as in the live node).
+    gate: FrameRateGate,
     compute_clock: C,
     start_ns: u64,
     now_ns: u64,
@@ -350,7 +352,7 @@ impl<'o, C: FnMut() -> u64> ReplayEngine<'o, C> {
             slot: FrameSlot::default(),
             taken: Frame::default(),
             codec: Codec::new(core.pacmod.dbc_version),
-            period_ns: core.node.inference_period_ns().max(1),
+            gate: FrameRateGate::new(core.node.inference_period_ns()),
             compute_clock,
             start_ns,
             now_ns: start_ns,
@@ -497,10 +499,16 @@ impl<'o, C: FnMut() -> u64> ReplayEngine<'o, C> {
 
     /// One inference-loop iteration at `t`.
     fn tick(&mut self, t: u64) {
-        self.next_tick_ns = Some(t.saturating_add(self.period_ns));
+        self.next_tick_ns = None;
         self.counters.inference_ticks += 1;
-        if !self.slot.take_into(&mut self.taken) {
+        if !self
+            .slot
+            .take_received_since(self.gate.earliest_recv_ns(), &mut self.taken)
+        {
             return;
+        }
+        if let Some(meta) = self.taken.meta {
+            self.gate.taken(meta.recv_ns);
         }
         let Some(idx) = self.pending.take() else {
             return;
@@ -671,7 +679,8 @@ impl<'o, C: FnMut() -> u64> ReplayEngine<'o, C> {
                 }
                 let age = t.saturating_sub(stamp_ns);
                 self.slot.put(stamp_ns, t, age, kind, frame_id, &data);
-                if self.next_tick_ns.is_none() {
+                // Taken the moment it arrives if the rate gate admits it.
+                if self.next_tick_ns.is_none() && self.gate.admits(t) {
                     self.next_tick_ns = Some(t);
                 }
             }

@@ -11,7 +11,9 @@ use crate::config::Params;
 use crate::model::{ModelError, SteeringModel};
 use crate::msgs::{CompressedImage, Image, RosType};
 use crate::node::Perception;
-use crate::node::{CompressedCodec, Frame, FrameId, FrameMeta, PayloadKind, RawEncoding};
+use crate::node::{
+    CompressedCodec, Frame, FrameId, FrameMeta, FrameRateGate, PayloadKind, RawEncoding,
+};
 use crate::preprocess::Preprocessor;
 use std::cell::RefCell;
 use std::collections::{HashMap, HashSet, VecDeque};
@@ -309,20 +311,19 @@ struct JobResult {
 }
 
 /// Predicts from the message times alone which frames the inference loop
-/// will take and at which tick, with the engine's rules: ticks every period
-/// from the first frame that entered the slot; a tick takes the last frame
-/// that arrived since the previous tick (a frame at the tick's instant
-/// first). A frame is known to be taken once a message later than its tick
-/// was read. Frames that will be stale are left to the timeline (their step
-/// costs nothing). A wrong prediction only costs time: the engine computes
-/// any frame the oracle does not have, and ignores unused results.
+/// will take and at which tick, with the engine's rules: a camera frame the
+/// rate gate ([`FrameRateGate`]) admits is taken at its arrival instant,
+/// the last of several at one instant. A frame is known to be taken once a
+/// message later than its arrival was read. Frames that will be stale are
+/// left to the timeline (their step costs nothing). A wrong prediction only
+/// costs time: the engine computes any frame the oracle does not have, and
+/// ignores unused results.
 pub struct Planner {
     enabled: bool,
     camera: String,
-    period_ns: u64,
+    gate: FrameRateGate,
     max_age_ns: u64,
-    t0: Option<u64>,
-    /// The latest frame of the current tick group: (tick index, job).
+    /// The frame the gate admitted at the latest instant: (instant, job).
     group: Option<(u64, Job)>,
     jobs: mpsc::Sender<Job>,
     dispatched: Rc<RefCell<HashSet<FrameKey>>>,
@@ -338,9 +339,8 @@ impl Planner {
         Self {
             enabled: true,
             camera: opts.topics.camera.clone(),
-            period_ns: node.inference_period_ns().max(1),
+            gate: FrameRateGate::new(node.inference_period_ns()),
             max_age_ns: node.max_frame_age_ns(),
-            t0: None,
             group: None,
             jobs,
             dispatched,
@@ -351,33 +351,25 @@ impl Planner {
         self.enabled = false;
     }
 
-    fn tick_ns(&self, k: u64) -> u64 {
-        self.t0
-            .unwrap_or(0)
-            .saturating_add(k.saturating_mul(self.period_ns))
-    }
-
     fn observe(&mut self, msg: &BagMessage) {
         if !self.enabled {
             return;
         }
         let t = msg.log_time_ns;
-        if let Some((k, _)) = &self.group {
-            if t > self.tick_ns(*k) {
+        if let Some((tick, _)) = &self.group {
+            if t > *tick {
                 self.flush();
             }
         }
-        if *msg.topic != *self.camera {
+        if *msg.topic != *self.camera || !self.gate.admits(t) {
             return;
         }
         let Some((stamp_ns, kind, frame_id, data)) = camera_payload(msg) else {
             return;
         };
-        let t0 = *self.t0.get_or_insert(t);
-        let k = (t - t0).div_ceil(self.period_ns);
         let job = Job {
             key: (t, stamp_ns),
-            tick_ns: 0,
+            tick_ns: t,
             meta: FrameMeta {
                 seq: 0,
                 stamp_ns,
@@ -388,13 +380,13 @@ impl Planner {
             },
             data,
         };
-        self.group = Some((k, job));
+        self.group = Some((t, job));
     }
 
-    /// Dispatches the pending group's frame (if it will not be stale).
+    /// Dispatches the pending frame (if it will not be stale).
     fn flush(&mut self) {
-        if let Some((k, mut job)) = self.group.take() {
-            job.tick_ns = self.tick_ns(k);
+        if let Some((tick, job)) = self.group.take() {
+            self.gate.taken(tick);
             if job.tick_ns.saturating_sub(job.meta.exposure_ns) <= self.max_age_ns {
                 self.dispatched.borrow_mut().insert(job.key);
                 if self.jobs.send(job).is_err() {
