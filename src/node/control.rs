@@ -10,6 +10,7 @@
 //! replay and the HIL harness call the same methods with their own clocks.
 
 use super::params::NodeParams;
+use super::rate::FrameRateGate;
 use super::slot::FrameId;
 use super::watchdog::{Watchdog, WatchdogTrip};
 use crate::can::driver::Endpoint;
@@ -201,6 +202,11 @@ pub struct ControlCore {
     rx_frames: u64,
     tx_frames: u64,
     setpoints_limited: u64,
+    /// The inference loop's rate gate, replayed on `FrameSeen`: which frames
+    /// will come back as estimates.
+    frame_gate: FrameRateGate,
+    /// Running mean of frame received -> estimate latched, ns.
+    estimate_latency_ns: Option<u64>,
 }
 
 impl ControlCore {
@@ -235,6 +241,22 @@ impl ControlCore {
             rx_frames: 0,
             tx_frames: 0,
             setpoints_limited: 0,
+            frame_gate: FrameRateGate::new(n.inference_period_ns()),
+            estimate_latency_ns: None,
+        }
+    }
+
+    /// A camera frame arrived: if the inference loop will take it, its
+    /// setpoint is expected one usual latency later, and the PACMod
+    /// scheduler clears the bus for it.
+    fn on_frame_seen(&mut self, recv_ns: u64, now_ns: u64) {
+        if !self.frame_gate.admits(recv_ns) {
+            return;
+        }
+        self.frame_gate.taken(recv_ns);
+        if let Some(latency) = self.estimate_latency_ns {
+            self.pacmod
+                .expect_steering_setpoint(recv_ns.saturating_add(latency), now_ns);
         }
     }
 
@@ -310,6 +332,11 @@ impl ControlCore {
 
     fn on_estimate(&mut self, e: Estimate, now_ns: u64) {
         self.watchdog.estimate_seen(now_ns);
+        let latency = now_ns.saturating_sub(e.frame_recv_ns);
+        self.estimate_latency_ns = Some(match self.estimate_latency_ns {
+            Some(mean) => (7 * mean + latency) / 8,
+            None => latency,
+        });
         rec(
             &mut self.latency.preprocess,
             e.frame_recv_ns,
@@ -458,6 +485,7 @@ impl Endpoint for ControlCore {
             ControlInput::FrameSeen { recv_ns } => {
                 self.frames_seen += 1;
                 self.watchdog.frame_seen(recv_ns);
+                self.on_frame_seen(recv_ns, now_ns);
             }
             ControlInput::Pose { x_m, y_m, yaw_rad } => {
                 self.pacmod.set_position_m(x_m, y_m);

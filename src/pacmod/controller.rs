@@ -100,7 +100,8 @@ impl PacmodController {
         let ms = PacmodParams::ms;
         let period_ns = ms(params.command_period_ms).max(1);
         let mut sched =
-            CommandScheduler::new(period_ns, params.frame_spacing_us.saturating_mul(1000));
+            CommandScheduler::new(period_ns, params.frame_spacing_us.saturating_mul(1000))
+                .with_clear_margin(params.clear_margin_us.saturating_mul(1000));
         sched.activate(CommandSlot::Steering, now_ns);
         Self {
             codec: Codec::new(params.dbc_version),
@@ -276,6 +277,13 @@ impl PacmodController {
     /// to a period (the frame-in to CAN-out latency budget is 10 ms).
     pub fn send_steering_now(&mut self, now_ns: u64) {
         self.sched.due_now(CommandSlot::Steering, now_ns);
+    }
+
+    /// A fresh steering setpoint is expected at `at_ns`: periodic frames due
+    /// around then go out early so that it finds the bus free
+    /// (`clear_margin_us`; see `scheduler`).
+    pub fn expect_steering_setpoint(&mut self, at_ns: u64, now_ns: u64) {
+        self.sched.expect(CommandSlot::Steering, at_ns, now_ns);
     }
 
     /// Accelerator and brake pedal ratios (0..1) for the speed controller.

@@ -22,6 +22,10 @@ pub struct PacmodParams {
     pub command_period_ms: u64,
     /// Minimum spacing between two frames the node sends, us (>= 500).
     pub frame_spacing_us: u64,
+    /// Half-width of the window cleared around an expected fresh steering
+    /// setpoint, us: periodic re-sends due in it go out early instead, so
+    /// the fresh STEERING_CMD never waits for the spacing (0: off).
+    pub clear_margin_us: u64,
     /// GLOBAL_RPT / STEERING_RPT older than this disengages, ms.
     pub report_timeout_ms: u64,
     /// A steering setpoint older than this disengages, ms.
@@ -48,6 +52,7 @@ impl Default for PacmodParams {
             rotation_rate_rad_s: 3.0,
             command_period_ms: 33,
             frame_spacing_us: 1000,
+            clear_margin_us: 3000,
             report_timeout_ms: 100,
             setpoint_timeout_ms: 250,
             engage_timeout_ms: 1000,
@@ -114,6 +119,12 @@ impl PacmodParams {
             "frame_spacing_us",
             self.frame_spacing_us,
             "500 <= x <= command_period/8 (five commands must fit in one period)",
+        )?;
+        check(
+            self.clear_margin_us <= self.command_period_ms * 1000 / 8,
+            "clear_margin_us",
+            self.clear_margin_us,
+            "0 (off) <= x <= command_period/8",
         )?;
         check(
             self.report_timeout_ms >= 20 && self.report_timeout_ms <= 1000,
@@ -185,6 +196,11 @@ mod tests {
             ..Default::default()
         };
         assert_eq!(p.validate().unwrap_err().key, "frame_spacing_us");
+        let p = PacmodParams {
+            clear_margin_us: 5000,
+            ..Default::default()
+        };
+        assert_eq!(p.validate().unwrap_err().key, "clear_margin_us");
     }
 
     #[test]

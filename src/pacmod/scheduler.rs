@@ -7,6 +7,16 @@
 //! due now (used when engagement drops, so ENABLE=0 goes out at once);
 //! [`CommandScheduler::due_now`] makes one slot due now and first in line
 //! (a fresh steering setpoint does not queue behind the other commands).
+//!
+//! **Clearing the way for an expected setpoint.** A periodic frame sent just
+//! before a fresh setpoint arrives would hold it back by up to `spacing`.
+//! [`CommandScheduler::expect`] says when the next fresh setpoint is
+//! expected (the node core knows: a camera frame the inference loop will
+//! take has arrived, plus the usual latency). Periodic frames that fall due
+//! from `spacing + margin` before that instant to `margin` after it are
+//! then sent *early*, right away, and their period restarts from that send.
+//! No frame is ever sent later than without it, so the watchdog rate holds.
+//!
 //! [`slew`] is the position limiter applied to STEERING_CMD.
 
 /// The commands the node may send, in send order within a cycle.
@@ -43,6 +53,17 @@ pub struct CommandScheduler {
     last_tx_ns: Option<u64>,
     /// Set by `due_now`: this slot goes out before any other due slot.
     first: Option<usize>,
+    /// Half-width of the cleared window around an expected setpoint; 0: off.
+    clear_margin_ns: u64,
+    /// From `expect`: slots due in `[start, end)` may go out from `from`.
+    clear: Option<Clear>,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Clear {
+    from: u64,
+    start: u64,
+    end: u64,
 }
 
 impl CommandScheduler {
@@ -53,6 +74,48 @@ impl CommandScheduler {
             slots: [Slot::default(); 5],
             last_tx_ns: None,
             first: None,
+            clear_margin_ns: 0,
+            clear: None,
+        }
+    }
+
+    /// Turns on [`Self::expect`] with a window of `margin_ns` on either side
+    /// of the expected instant (0: off).
+    pub fn with_clear_margin(mut self, margin_ns: u64) -> Self {
+        self.clear_margin_ns = margin_ns;
+        self
+    }
+
+    /// A fresh setpoint for `slot` is expected at `at_ns` (told at `now_ns`):
+    /// periodic frames due around it go out early, from now, so that it
+    /// finds the bus free (see the module doc). Replaced by the next call;
+    /// ended by [`Self::due_now`] and [`Self::urgent`].
+    pub fn expect(&mut self, slot: CommandSlot, at_ns: u64, now_ns: u64) {
+        if self.clear_margin_ns == 0 || !self.slots[slot as usize].in_use {
+            return;
+        }
+        let reach = self.spacing_ns.saturating_add(self.clear_margin_ns);
+        self.clear = Some(Clear {
+            from: now_ns,
+            start: at_ns.saturating_sub(reach),
+            end: at_ns.saturating_add(self.clear_margin_ns),
+        });
+    }
+
+    /// When slot `i` may go out: its due time, or earlier if it falls in
+    /// the cleared window and can still go before the window starts.
+    fn send_time_ns(&self, i: usize) -> u64 {
+        let due = self.slots[i].next_due_ns;
+        match self.clear {
+            Some(c) if due >= c.start && due < c.end => {
+                let t = c.from.max(self.earliest_allowed_ns());
+                if t < c.start {
+                    t
+                } else {
+                    due
+                }
+            }
+            _ => due,
         }
     }
 
@@ -80,6 +143,7 @@ impl CommandScheduler {
 
     /// Makes every slot in use due now.
     pub fn urgent(&mut self, now_ns: u64) {
+        self.clear = None;
         for s in self.slots.iter_mut().filter(|s| s.in_use) {
             s.next_due_ns = s.next_due_ns.min(now_ns);
         }
@@ -93,6 +157,7 @@ impl CommandScheduler {
         if s.in_use {
             s.next_due_ns = s.next_due_ns.min(now_ns);
             self.first = Some(slot as usize);
+            self.clear = None;
         }
     }
 
@@ -106,16 +171,20 @@ impl CommandScheduler {
         if now_ns < self.earliest_allowed_ns() {
             return None;
         }
-        let slots = &self.slots;
-        let is_due = |i: usize| slots[i].in_use && slots[i].next_due_ns <= now_ns;
-        let first = self.first.take().filter(|&i| is_due(i));
-        // Else the slot due earliest (ties: slot order).
+        let first = self.first.take();
+        let in_use = |i: usize| self.slots[i].in_use;
+        let is_due = |i: usize| in_use(i) && self.slots[i].next_due_ns <= now_ns;
+        let may_go = |i: usize| in_use(i) && self.send_time_ns(i) <= now_ns;
+        let first = first.filter(|&i| is_due(i));
+        // Else the slot due earliest (ties: slot order), early ones last.
         let i = first.or_else(|| {
-            (0..slots.len())
-                .filter(|&i| is_due(i))
-                .min_by_key(|&i| slots[i].next_due_ns)
+            (0..self.slots.len())
+                .filter(|&i| may_go(i))
+                .min_by_key(|&i| self.slots[i].next_due_ns)
         })?;
-        let due = slots[i].next_due_ns;
+        // Early: the period restarts from now. Else the slot keeps its
+        // phase, unless it fell a period behind.
+        let due = self.slots[i].next_due_ns.min(now_ns);
         let mut next = due.saturating_add(self.period_ns);
         if next <= now_ns {
             next = now_ns.saturating_add(self.period_ns);
@@ -125,21 +194,14 @@ impl CommandScheduler {
         Some(CommandSlot::ALL[i])
     }
 
-    /// When the next frame is due (respecting the spacing); `u64::MAX` if
-    /// no slot is in use.
+    /// When the next frame may go out (respecting the spacing); `u64::MAX`
+    /// if no slot is in use.
     pub fn next_deadline_ns(&self) -> u64 {
-        let due = self
-            .slots
-            .iter()
-            .filter(|s| s.in_use)
-            .map(|s| s.next_due_ns)
+        (0..self.slots.len())
+            .filter(|&i| self.slots[i].in_use)
+            .map(|i| self.send_time_ns(i).max(self.earliest_allowed_ns()))
             .min()
-            .unwrap_or(u64::MAX);
-        if due == u64::MAX {
-            due
-        } else {
-            due.max(self.earliest_allowed_ns())
-        }
+            .unwrap_or(u64::MAX)
     }
 }
 
@@ -225,6 +287,115 @@ mod tests {
         s.due_now(CommandSlot::Steering, t2);
         s.deactivate(CommandSlot::Steering);
         assert_eq!(s.poll(t2), Some(CommandSlot::Accel));
+    }
+
+    /// Steering, accel and brake re-sent every 33 ms. Camera frames every
+    /// `camera_ns`, every `take_every`-th taken; each taken frame's fresh
+    /// setpoint arrives 7 ms +- 1 ms after it, and is expected at 7 ms
+    /// (`expect`, told when the frame arrives). 60 s, polled every 10 us.
+    /// Returns how long each fresh setpoint waited and every slot's sends.
+    fn run_frames(margin_ns: u64, camera_ns: u64, take_every: u64) -> (Vec<u64>, [Vec<u64>; 3]) {
+        let mut s = CommandScheduler::new(33 * MS, MS).with_clear_margin(margin_ns);
+        for slot in [
+            CommandSlot::Steering,
+            CommandSlot::Accel,
+            CommandSlot::Brake,
+        ] {
+            s.activate(slot, 0);
+        }
+        let (mut waits, mut sent) = (Vec::new(), [Vec::new(), Vec::new(), Vec::new()]);
+        let (mut frame, mut next_frame_ns, mut fresh_at) = (0u64, 5 * MS, None);
+        let mut pending = None;
+        let mut last_tx: Option<u64> = None;
+        let mut t = 0;
+        while t < 60_000 * MS {
+            if t >= next_frame_ns {
+                if frame % take_every == 0 {
+                    s.expect(CommandSlot::Steering, t + 7 * MS, t);
+                    // 6.0 .. 8.0 ms of latency
+                    fresh_at = Some(t + 6 * MS + (frame * 7919 % 201) * 10_000);
+                }
+                frame += 1;
+                next_frame_ns += camera_ns;
+            }
+            if fresh_at.is_some_and(|f| t >= f) {
+                s.due_now(CommandSlot::Steering, t);
+                pending = Some(t);
+                fresh_at = None;
+            }
+            if let Some(slot) = s.poll(t) {
+                if let Some(prev) = last_tx {
+                    assert!(t - prev >= MS, "spacing at {t}");
+                }
+                last_tx = Some(t);
+                sent[slot as usize].push(t);
+                if slot == CommandSlot::Steering {
+                    if let Some(p) = pending.take() {
+                        waits.push(t - p);
+                    }
+                }
+            } else if t >= last_tx.unwrap_or(0) + MS {
+                assert!(s.next_deadline_ns() > t, "deadline in the past at {t}");
+            }
+            t += 10_000;
+        }
+        (waits, sent)
+    }
+
+    fn max_gap(times: &[u64]) -> u64 {
+        times.windows(2).map(|w| w[1] - w[0]).max().unwrap_or(0)
+    }
+
+    /// With the window cleared, no fresh setpoint waits for a periodic
+    /// frame, and no periodic frame goes out later than it would without:
+    /// at most a period plus the spacing behind the other two.
+    #[test]
+    fn expected_setpoints_find_the_bus_free() {
+        for (camera_ns, take_every) in [(33_333_333, 1), (33_333_333, 2), (100 * MS, 1)] {
+            let (waits, sent) = run_frames(3 * MS, camera_ns, take_every);
+            let waited = waits.iter().filter(|&&w| w > 0).count();
+            assert_eq!(waited, 0, "{camera_ns} / {take_every}: {waited} waited");
+            for (slot, times) in sent.iter().enumerate() {
+                let gap = max_gap(times);
+                assert!(gap <= 33 * MS + 2 * MS, "slot {slot}: gap {gap}");
+                assert!(times.len() >= 1800, "slot {slot}: {} sends", times.len());
+            }
+            // Without it, some do wait.
+            let (waits, _) = run_frames(0, camera_ns, take_every);
+            let waited = waits.iter().filter(|&&w| w > 0).count();
+            assert!(
+                waited > 20,
+                "{camera_ns} / {take_every}: only {waited} waited"
+            );
+        }
+    }
+
+    #[test]
+    fn an_early_frame_restarts_its_period_and_urgent_ends_the_window() {
+        let mut s = CommandScheduler::new(33 * MS, MS).with_clear_margin(3 * MS);
+        s.activate(CommandSlot::Steering, 0);
+        s.activate(CommandSlot::Accel, 0);
+        assert_eq!(s.poll(0), Some(CommandSlot::Steering));
+        assert_eq!(s.poll(MS), Some(CommandSlot::Accel));
+        // Both due at 33 and 34 ms; a setpoint expected at 36 ms, told at
+        // 28 ms: the window is 32..39 ms, so both go out early.
+        s.expect(CommandSlot::Steering, 36 * MS, 28 * MS);
+        assert_eq!(s.next_deadline_ns(), 28 * MS);
+        assert_eq!(s.poll(28 * MS), Some(CommandSlot::Steering));
+        assert_eq!(s.poll(29 * MS), Some(CommandSlot::Accel));
+        assert_eq!(s.poll(30 * MS), None);
+        s.due_now(CommandSlot::Steering, 36 * MS);
+        assert_eq!(s.poll(36 * MS), Some(CommandSlot::Steering));
+        // Accel's period restarted at 29 ms.
+        assert_eq!(s.next_deadline_ns(), 62 * MS);
+        // Told too late to go before the window: frames go when due.
+        s.expect(CommandSlot::Steering, 64 * MS, 61 * MS);
+        assert_eq!(s.next_deadline_ns(), 62 * MS);
+        // urgent() ends the window and makes everything due.
+        s.expect(CommandSlot::Steering, 100 * MS, 63 * MS);
+        s.urgent(63 * MS);
+        assert_eq!(s.poll(63 * MS), Some(CommandSlot::Accel));
+        assert_eq!(s.poll(64 * MS), Some(CommandSlot::Steering));
     }
 
     #[test]
