@@ -27,9 +27,12 @@ struct Bench {
 
 impl Bench {
     fn new() -> Self {
-        let params = ControlCoreParams::default();
+        Self::with_params(&ControlCoreParams::default())
+    }
+
+    fn with_params(params: &ControlCoreParams) -> Self {
         Self {
-            core: ControlCore::new(&params, None, 0),
+            core: ControlCore::new(params, None, 0),
             sim: PacmodSim::new(SimParams::default(), 0),
             codec: Codec::new(DbcVersion::V3_4),
             t: 0,
@@ -262,4 +265,67 @@ fn driver_torque_is_one_intervention_and_never_re_engages_by_itself() {
     let off = b.first_disabled_cmd_after(now).unwrap();
     assert!(off - now <= 100 * MS, "{} ms", (off - now) / MS);
     assert!(b.steering.iter().rev().take(10).all(|(_, en, _)| !en));
+}
+
+/// Camera frames every 33.5 ms (drifting against the 33 ms re-send period),
+/// inference at every frame, each estimate 7.0 or 7.5 ms after its frame.
+/// With the bus cleared for the expected setpoint (the default), every
+/// fresh STEERING_CMD goes out in the step its estimate arrives; without
+/// it (`clear_margin_us: 0`), the periodic re-send just before holds most
+/// of them back by the spacing.
+#[test]
+fn fresh_setpoints_do_not_wait_behind_periodic_re_sends() {
+    for margin_us in [3000, 0] {
+        let mut params = ControlCoreParams::default();
+        params.node.inference_rate_hz = 30.0;
+        params.pacmod.clear_margin_us = margin_us;
+        let mut b = Bench::with_params(&params);
+        let (mut next_frame, mut due) = (10 * MS, Vec::new());
+        let mut estimates = Vec::new();
+        b.run_for(10_000 * MS, |b| {
+            if b.t >= next_frame {
+                b.frame_seen();
+                let latency = if (b.t / MS) % 2 == 0 {
+                    7 * MS
+                } else {
+                    7 * MS + STEP_NS
+                };
+                due.push((b.t + latency, b.t));
+                next_frame += 33 * MS + STEP_NS;
+            }
+            if let Some(&(at, recv)) = due.first() {
+                if b.t >= at {
+                    due.remove(0);
+                    b.seq += 1;
+                    let e = Estimate {
+                        frame_seq: b.seq,
+                        frame_stamp_ns: recv,
+                        frame_recv_ns: recv,
+                        preprocessed_ns: recv + 4 * MS,
+                        inferred_ns: at,
+                        model_angle_rad: 0.1,
+                        frame_id: e2e_steer::node::FrameId::new("cam"),
+                    };
+                    let now = b.t;
+                    b.core.handle_input(ControlInput::Estimate(e), now);
+                    estimates.push(now);
+                }
+            }
+        });
+        let waited = estimates
+            .iter()
+            .skip(2)
+            .filter(|&&te| !b.steering.iter().any(|s| s.0 == te))
+            .count();
+        let n = estimates.len() - 2;
+        if margin_us > 0 {
+            assert_eq!(waited, 0, "{waited} of {n} fresh setpoints waited");
+            // No STEERING_CMD is ever later than the re-send period.
+            for w in b.steering.windows(2) {
+                assert!(w[1].0 - w[0].0 <= 33 * MS, "gap {}", w[1].0 - w[0].0);
+            }
+        } else {
+            assert!(waited >= n / 3, "only {waited} of {n} waited without it");
+        }
+    }
 }
