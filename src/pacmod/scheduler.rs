@@ -141,7 +141,7 @@ impl CommandScheduler {
         self.slots[slot as usize].in_use
     }
 
-    /// Makes every slot in use due now.
+    /// Makes every slot in use due now (and ends the cleared window).
     pub fn urgent(&mut self, now_ns: u64) {
         self.clear = None;
         for s in self.slots.iter_mut().filter(|s| s.in_use) {
