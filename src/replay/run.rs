@@ -323,8 +323,8 @@ pub struct Planner {
     camera: String,
     gate: FrameRateGate,
     max_age_ns: u64,
-    /// The frame the gate admitted at the latest instant: (instant, job).
-    group: Option<(u64, Job)>,
+    /// The frame the gate admitted at the latest instant (its `tick_ns`).
+    group: Option<Job>,
     jobs: mpsc::Sender<Job>,
     dispatched: Rc<RefCell<HashSet<FrameKey>>>,
 }
@@ -356,10 +356,8 @@ impl Planner {
             return;
         }
         let t = msg.log_time_ns;
-        if let Some((tick, _)) = &self.group {
-            if t > *tick {
-                self.flush();
-            }
+        if self.group.as_ref().is_some_and(|job| t > job.tick_ns) {
+            self.flush();
         }
         if *msg.topic != *self.camera || !self.gate.admits(t) {
             return;
@@ -380,13 +378,13 @@ impl Planner {
             },
             data,
         };
-        self.group = Some((t, job));
+        self.group = Some(job);
     }
 
     /// Dispatches the pending frame (if it will not be stale).
     fn flush(&mut self) {
-        if let Some((tick, job)) = self.group.take() {
-            self.gate.taken(tick);
+        if let Some(job) = self.group.take() {
+            self.gate.taken(job.tick_ns);
             if job.tick_ns.saturating_sub(job.meta.exposure_ns) <= self.max_age_ns {
                 self.dispatched.borrow_mut().insert(job.key);
                 if self.jobs.send(job).is_err() {
