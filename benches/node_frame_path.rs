@@ -355,8 +355,9 @@ fn run_one(root: &Path, name: &str, o: &Opts) -> serde_json::Value {
                             &frames[i as usize % frames.len()],
                         );
                     }
-                    shared.fresh.notify_one();
+                    // as `live::camera::store`: the control loop first
                     let _ = tx.try_send(ControlInput::FrameSeen { recv_ns });
+                    shared.fresh.notify_one();
                     sent.fetch_add(1, Ordering::Relaxed);
                     i += 1;
                 }

@@ -28,13 +28,21 @@ fn stamp_age_ns(stamp_ns: u64, info: &RxInfo) -> u64 {
     info.recv_unix_ns.saturating_sub(stamp_ns)
 }
 
+/// Puts the frame into the slot, tells the control loop (`FrameSeen`), and
+/// only then wakes the inference thread. In that order: the woken inference
+/// thread may take this thread's CPU (the scheduler tends to run a woken
+/// thread where its waker ran), and the control loop should hear of the
+/// frame at once, not after the decode; it clears the bus for the setpoint
+/// (the node bench saw `FrameSeen` 1.8-4.3 ms late the other way round).
 fn store(
     shared: &SharedSlot,
     header: &Header,
     info: &RxInfo,
     kind: PayloadKind,
     data: &[u8],
-) -> u64 {
+    tx: &mpsc::Sender<ControlInput>,
+    rejects: &CameraRejects,
+) {
     let recv_ns = monotonic_ns();
     let stamp_ns = header.stamp.to_ns();
     let frame_id = FrameId::new(&header.frame_id);
@@ -48,8 +56,8 @@ fn store(
             data,
         );
     }
+    forward(tx, ControlInput::FrameSeen { recv_ns }, rejects);
     shared.fresh.notify_one();
-    recv_ns
 }
 
 fn forward(tx: &mpsc::Sender<ControlInput>, input: ControlInput, rejects: &CameraRejects) {
@@ -79,14 +87,15 @@ pub fn on_compressed(
             );
             return;
         };
-        let recv_ns = store(
+        store(
             &shared,
             &msg.header,
             &info,
             PayloadKind::Compressed { codec },
             &msg.data,
+            &tx,
+            &rejects,
         );
-        forward(&tx, ControlInput::FrameSeen { recv_ns }, &rejects);
     }
 }
 
@@ -110,7 +119,6 @@ pub fn on_raw(
             step: msg.step,
             encoding,
         };
-        let recv_ns = store(&shared, &msg.header, &info, kind, &msg.data);
-        forward(&tx, ControlInput::FrameSeen { recv_ns }, &rejects);
+        store(&shared, &msg.header, &info, kind, &msg.data, &tx, &rejects);
     }
 }
