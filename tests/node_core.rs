@@ -270,22 +270,26 @@ fn driver_torque_is_one_intervention_and_never_re_engages_by_itself() {
 /// Camera frames every 33.5 ms (drifting against the 33 ms re-send period),
 /// inference at every frame, each estimate 7.0 or 7.5 ms after its frame.
 /// With the bus cleared for the expected setpoint (the default), every
-/// fresh STEERING_CMD goes out in the step its estimate arrives; without
-/// it (`clear_margin_us: 0`), the periodic re-send just before holds most
-/// of them back by the spacing.
+/// fresh STEERING_CMD goes out in the step its estimate arrives, also those
+/// of the slow frames (one in 25 here takes 11 ms instead of 7); without it
+/// (`clear_margin_us: 0`), the periodic re-send just before holds most of
+/// them back by the spacing.
 #[test]
 fn fresh_setpoints_do_not_wait_behind_periodic_re_sends() {
-    for margin_us in [3000, 0] {
+    for (margin_us, slow_every) in [(3000, 0), (3000, 25), (0, 0)] {
         let mut params = ControlCoreParams::default();
         params.node.inference_rate_hz = 30.0;
         params.pacmod.clear_margin_us = margin_us;
         let mut b = Bench::with_params(&params);
-        let (mut next_frame, mut due) = (10 * MS, Vec::new());
+        let (mut next_frame, mut due, mut frames) = (10 * MS, Vec::new(), 0u64);
         let mut estimates = Vec::new();
         b.run_for(10_000 * MS, |b| {
             if b.t >= next_frame {
                 b.frame_seen();
-                let latency = if (b.t / MS) % 2 == 0 {
+                frames += 1;
+                let latency = if slow_every > 0 && frames % slow_every == 12 {
+                    11 * MS
+                } else if (b.t / MS) % 2 == 0 {
                     7 * MS
                 } else {
                     7 * MS + STEP_NS
@@ -319,7 +323,7 @@ fn fresh_setpoints_do_not_wait_behind_periodic_re_sends() {
             .count();
         let n = estimates.len() - 2;
         if margin_us > 0 {
-            assert_eq!(waited, 0, "{waited} of {n} fresh setpoints waited");
+            assert_eq!(waited, 0, "slow 1/{slow_every}: {waited} of {n} waited");
             // No STEERING_CMD is ever later than the re-send period.
             for w in b.steering.windows(2) {
                 assert!(w[1].0 - w[0].0 <= 33 * MS, "gap {}", w[1].0 - w[0].0);

@@ -9,6 +9,7 @@
 //! diagnostics snapshot. The live node drives it with `can::driver::drive`;
 //! replay and the HIL harness call the same methods with their own clocks.
 
+use super::forecast::SetpointForecast;
 use super::params::NodeParams;
 use super::rate::FrameRateGate;
 use super::slot::FrameId;
@@ -205,8 +206,8 @@ pub struct ControlCore {
     /// The inference loop's rate gate, replayed on `FrameSeen`: which frames
     /// will come back as estimates.
     frame_gate: FrameRateGate,
-    /// Running mean of frame received -> estimate latched, ns.
-    estimate_latency_ns: Option<u64>,
+    /// When a taken frame's setpoint will come (frame received -> latched).
+    forecast: SetpointForecast,
 }
 
 impl ControlCore {
@@ -242,21 +243,22 @@ impl ControlCore {
             tx_frames: 0,
             setpoints_limited: 0,
             frame_gate: FrameRateGate::new(n.inference_period_ns()),
-            estimate_latency_ns: None,
+            forecast: SetpointForecast::default(),
         }
     }
 
     /// A camera frame arrived: if the inference loop will take it, its
-    /// setpoint is expected one usual latency later, and the PACMod
-    /// scheduler clears the bus for it.
+    /// setpoint is expected from one usual latency later until a slow
+    /// frame's (`SetpointForecast`), and the PACMod scheduler clears the
+    /// bus for it.
     fn on_frame_seen(&mut self, recv_ns: u64, now_ns: u64) {
         if !self.frame_gate.admits(recv_ns) {
             return;
         }
         self.frame_gate.taken(recv_ns);
-        if let Some(latency) = self.estimate_latency_ns {
+        if let Some((earliest, latest)) = self.forecast.window(recv_ns) {
             self.pacmod
-                .expect_steering_setpoint(recv_ns.saturating_add(latency), now_ns);
+                .expect_steering_setpoint(earliest, latest, now_ns);
         }
     }
 
@@ -332,11 +334,8 @@ impl ControlCore {
 
     fn on_estimate(&mut self, e: Estimate, now_ns: u64) {
         self.watchdog.estimate_seen(now_ns);
-        let latency = now_ns.saturating_sub(e.frame_recv_ns);
-        self.estimate_latency_ns = Some(match self.estimate_latency_ns {
-            Some(mean) => (7 * mean + latency) / 8,
-            None => latency,
-        });
+        self.forecast
+            .observe(now_ns.saturating_sub(e.frame_recv_ns));
         rec(
             &mut self.latency.preprocess,
             e.frame_recv_ns,

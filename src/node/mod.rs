@@ -5,9 +5,11 @@
 //! - [`control`]: the control half (estimates -> PACMod commands), a sans-IO CAN endpoint;
 //! - [`perception`]: the perception half (newest frame -> staleness -> model -> estimate);
 //! - [`params`]: the `node:` parameters;
-//! - [`rate`]: which frames the inference loop takes at its rate.
+//! - [`rate`]: which frames the inference loop takes at its rate;
+//! - [`forecast`]: when the setpoint of a taken frame will arrive.
 
 pub mod control;
+pub mod forecast;
 pub mod params;
 pub mod perception;
 pub mod rate;
@@ -18,6 +20,7 @@ pub use control::{
     ControlCore, ControlCoreParams, ControlInput, Diagnostics, Estimate, NodeDisengageCause,
     NodeOutput, PerceptionCounters, PerceptionFailure, SteeringCommandOut,
 };
+pub use forecast::SetpointForecast;
 pub use params::NodeParams;
 pub use perception::{Perception, PerceptionStep};
 pub use rate::FrameRateGate;

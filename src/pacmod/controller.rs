@@ -279,11 +279,12 @@ impl PacmodController {
         self.sched.due_now(CommandSlot::Steering, now_ns);
     }
 
-    /// A fresh steering setpoint is expected at `at_ns`: periodic frames due
-    /// around then go out early so that it finds the bus free
-    /// (`clear_margin_us`; see `scheduler`).
-    pub fn expect_steering_setpoint(&mut self, at_ns: u64, now_ns: u64) {
-        self.sched.expect(CommandSlot::Steering, at_ns, now_ns);
+    /// A fresh steering setpoint is expected from `earliest_ns` to
+    /// `latest_ns`: periodic frames due around then go out early so that it
+    /// finds the bus free (`clear_margin_us`; see `scheduler`).
+    pub fn expect_steering_setpoint(&mut self, earliest_ns: u64, latest_ns: u64, now_ns: u64) {
+        self.sched
+            .expect(CommandSlot::Steering, earliest_ns, latest_ns, now_ns);
     }
 
     /// Accelerator and brake pedal ratios (0..1) for the speed controller.

@@ -12,10 +12,12 @@
 //! before a fresh setpoint arrives would hold it back by up to `spacing`.
 //! [`CommandScheduler::expect`] says when the next fresh setpoint is
 //! expected (the node core knows: a camera frame the inference loop will
-//! take has arrived, plus the usual latency). Periodic frames that fall due
-//! from `spacing + margin` before that instant to `margin` after it are
-//! then sent *early*, right away, and their period restarts from that send.
-//! No frame is ever sent later than without it, so the watchdog rate holds.
+//! take has arrived, plus the fastest and the slowest recent latency).
+//! Periodic frames that fall due from `spacing + margin` before the
+//! earliest instant to `margin` after the latest are then sent *early*,
+//! right away, if they are off the bus by the earliest instant, and their
+//! period restarts from that send. No frame is ever sent later than without
+//! it, so the watchdog rate holds.
 //!
 //! [`slew`] is the position limiter applied to STEERING_CMD.
 
@@ -62,6 +64,8 @@ pub struct CommandScheduler {
 #[derive(Clone, Copy, Debug)]
 struct Clear {
     from: u64,
+    /// The earliest instant the setpoint may come.
+    earliest: u64,
     start: u64,
     end: u64,
 }
@@ -86,30 +90,37 @@ impl CommandScheduler {
         self
     }
 
-    /// A fresh setpoint for `slot` is expected at `at_ns` (told at `now_ns`):
-    /// periodic frames due around it go out early, from now, so that it
-    /// finds the bus free (see the module doc). Replaced by the next call;
-    /// ended by [`Self::due_now`] and [`Self::urgent`].
-    pub fn expect(&mut self, slot: CommandSlot, at_ns: u64, now_ns: u64) {
+    /// A fresh setpoint for `slot` is expected from `earliest_ns` to
+    /// `latest_ns` (told at `now_ns`): periodic frames due around then go
+    /// out early, from now, so that it finds the bus free (see the module
+    /// doc). The window reaches at most a period past `earliest_ns`.
+    /// Replaced by the next call; ended by [`Self::due_now`] and
+    /// [`Self::urgent`].
+    pub fn expect(&mut self, slot: CommandSlot, earliest_ns: u64, latest_ns: u64, now_ns: u64) {
         if self.clear_margin_ns == 0 || !self.slots[slot as usize].in_use {
             return;
         }
         let reach = self.spacing_ns.saturating_add(self.clear_margin_ns);
         self.clear = Some(Clear {
             from: now_ns,
-            start: at_ns.saturating_sub(reach),
-            end: at_ns.saturating_add(self.clear_margin_ns),
+            earliest: earliest_ns,
+            start: earliest_ns.saturating_sub(reach),
+            // at most a period long
+            end: latest_ns
+                .clamp(earliest_ns, earliest_ns.saturating_add(self.period_ns))
+                .saturating_add(self.clear_margin_ns),
         });
     }
 
     /// When slot `i` may go out: its due time, or earlier if it falls in
-    /// the cleared window and can still go before the window starts.
+    /// the cleared window and can still be off the bus (one spacing) by the
+    /// earliest instant the setpoint may come.
     fn send_time_ns(&self, i: usize) -> u64 {
         let due = self.slots[i].next_due_ns;
         match self.clear {
             Some(c) if due >= c.start && due < c.end => {
                 let t = c.from.max(self.earliest_allowed_ns());
-                if t < c.start {
+                if t < due && t.saturating_add(self.spacing_ns) <= c.earliest {
                     t
                 } else {
                     due
@@ -289,12 +300,37 @@ mod tests {
         assert_eq!(s.poll(t2), Some(CommandSlot::Accel));
     }
 
+    /// How a simulated camera frame's setpoint comes: the latency is
+    /// 6.0 .. 8.0 ms, or 10.0 .. 12.0 ms for every `slow_every`-th taken
+    /// frame (0: never); the scheduler is told it comes 6 ms after the
+    /// frame at the earliest and `latest_ns` after it at the latest, and
+    /// told so when the frame arrives, or 2.5 ms later for every
+    /// `told_late_every`-th frame (0: never; the control loop did not get
+    /// the CPU at once).
+    #[derive(Clone, Copy)]
+    struct Latency {
+        slow_every: u64,
+        latest_ns: u64,
+        told_late_every: u64,
+    }
+
+    const STEADY: Latency = Latency {
+        slow_every: 0,
+        latest_ns: 8 * MS,
+        told_late_every: 0,
+    };
+
     /// Steering, accel and brake re-sent every 33 ms. Camera frames every
     /// `camera_ns`, every `take_every`-th taken; each taken frame's fresh
-    /// setpoint arrives 7 ms +- 1 ms after it, and is expected at 7 ms
+    /// setpoint arrives as `lat` says, and is expected as it says
     /// (`expect`, told when the frame arrives). 60 s, polled every 10 us.
     /// Returns how long each fresh setpoint waited and every slot's sends.
-    fn run_frames(margin_ns: u64, camera_ns: u64, take_every: u64) -> (Vec<u64>, [Vec<u64>; 3]) {
+    fn run_frames(
+        margin_ns: u64,
+        camera_ns: u64,
+        take_every: u64,
+        lat: Latency,
+    ) -> (Vec<u64>, [Vec<u64>; 3]) {
         let mut s = CommandScheduler::new(33 * MS, MS).with_clear_margin(margin_ns);
         for slot in [
             CommandSlot::Steering,
@@ -305,18 +341,30 @@ mod tests {
         }
         let (mut waits, mut sent) = (Vec::new(), [Vec::new(), Vec::new(), Vec::new()]);
         let (mut frame, mut next_frame_ns, mut fresh_at) = (0u64, 5 * MS, None);
-        let mut pending = None;
+        let (mut pending, mut tell) = (None, None);
         let mut last_tx: Option<u64> = None;
         let mut t = 0;
         while t < 60_000 * MS {
             if t >= next_frame_ns {
                 if frame % take_every == 0 {
-                    s.expect(CommandSlot::Steering, t + 7 * MS, t);
-                    // 6.0 .. 8.0 ms of latency
-                    fresh_at = Some(t + 6 * MS + (frame * 7919 % 201) * 10_000);
+                    let taken = frame / take_every;
+                    let late = lat.told_late_every > 0 && taken % lat.told_late_every == 1;
+                    tell = Some((t, if late { t + 2_500_000 } else { t }));
+                    let slow = lat.slow_every > 0 && taken * 7 % lat.slow_every == 3;
+                    let base = if slow { 10 * MS } else { 6 * MS };
+                    fresh_at = Some(t + base + (frame * 7919 % 201) * 10_000);
                 }
                 frame += 1;
                 next_frame_ns += camera_ns;
+            }
+            if let Some((recv, at)) = tell.filter(|&(_, at)| t >= at) {
+                s.expect(
+                    CommandSlot::Steering,
+                    recv + 6 * MS,
+                    recv + lat.latest_ns,
+                    at,
+                );
+                tell = None;
             }
             if fresh_at.is_some_and(|f| t >= f) {
                 s.due_now(CommandSlot::Steering, t);
@@ -346,27 +394,84 @@ mod tests {
         times.windows(2).map(|w| w[1] - w[0]).max().unwrap_or(0)
     }
 
+    fn waited(waits: &[u64]) -> usize {
+        waits.iter().filter(|&&w| w > 0).count()
+    }
+
+    /// No periodic frame goes out later than it would without clearing: at
+    /// most a period plus the spacing behind the other two.
+    fn assert_rate_holds(sent: &[Vec<u64>; 3], what: &str) {
+        for (slot, times) in sent.iter().enumerate() {
+            let gap = max_gap(times);
+            assert!(gap <= 33 * MS + 2 * MS, "{what} slot {slot}: gap {gap}");
+            assert!(
+                times.len() >= 1800,
+                "{what} slot {slot}: {} sends",
+                times.len()
+            );
+        }
+    }
+
     /// With the window cleared, no fresh setpoint waits for a periodic
-    /// frame, and no periodic frame goes out later than it would without:
-    /// at most a period plus the spacing behind the other two.
+    /// frame, and the re-send rate holds.
     #[test]
     fn expected_setpoints_find_the_bus_free() {
         for (camera_ns, take_every) in [(33_333_333, 1), (33_333_333, 2), (100 * MS, 1)] {
-            let (waits, sent) = run_frames(3 * MS, camera_ns, take_every);
-            let waited = waits.iter().filter(|&&w| w > 0).count();
-            assert_eq!(waited, 0, "{camera_ns} / {take_every}: {waited} waited");
-            for (slot, times) in sent.iter().enumerate() {
-                let gap = max_gap(times);
-                assert!(gap <= 33 * MS + 2 * MS, "slot {slot}: gap {gap}");
-                assert!(times.len() >= 1800, "slot {slot}: {} sends", times.len());
-            }
+            let what = format!("{camera_ns} / {take_every}");
+            let (waits, sent) = run_frames(3 * MS, camera_ns, take_every, STEADY);
+            assert_eq!(waited(&waits), 0, "{what}");
+            assert_rate_holds(&sent, &what);
             // Without it, some do wait.
-            let (waits, _) = run_frames(0, camera_ns, take_every);
-            let waited = waits.iter().filter(|&&w| w > 0).count();
+            let (waits, _) = run_frames(0, camera_ns, take_every, STEADY);
             assert!(
-                waited > 20,
-                "{camera_ns} / {take_every}: only {waited} waited"
+                waited(&waits) > 20,
+                "{what}: only {} waited",
+                waited(&waits)
             );
+        }
+    }
+
+    /// Slow frames (one in 8 takes 10-12 ms instead of 6-8) find the bus
+    /// free too when the window reaches their latest instant; a window
+    /// that ends with the usual latencies leaves some of them waiting.
+    #[test]
+    fn slow_setpoints_find_the_bus_free_when_the_window_reaches_them() {
+        let mut short_window_waits = 0;
+        for (camera_ns, take_every) in [(33_333_333, 1), (33_333_333, 2), (100 * MS, 1)] {
+            let what = format!("{camera_ns} / {take_every}");
+            let reaching = Latency {
+                slow_every: 8,
+                latest_ns: 12 * MS,
+                told_late_every: 0,
+            };
+            let (waits, sent) = run_frames(3 * MS, camera_ns, take_every, reaching);
+            assert_eq!(waited(&waits), 0, "{what}");
+            assert_rate_holds(&sent, &what);
+            let usual_only = Latency {
+                latest_ns: 8 * MS,
+                ..reaching
+            };
+            let (waits, _) = run_frames(3 * MS, camera_ns, take_every, usual_only);
+            short_window_waits += waited(&waits);
+        }
+        // (7 at 30 Hz, 2 at 15 Hz, none at 10 Hz)
+        assert!(short_window_waits > 5, "only {short_window_waits} waited");
+    }
+
+    /// Told 2.5 ms after the frame arrived (every third frame), the window
+    /// has begun, but a periodic frame sent then is still off the bus long
+    /// before the setpoint comes: it goes early, and no setpoint waits.
+    #[test]
+    fn setpoints_told_late_still_find_the_bus_free() {
+        for (camera_ns, take_every) in [(33_333_333, 1), (33_333_333, 2), (100 * MS, 1)] {
+            let what = format!("{camera_ns} / {take_every}");
+            let late = Latency {
+                told_late_every: 3,
+                ..STEADY
+            };
+            let (waits, sent) = run_frames(3 * MS, camera_ns, take_every, late);
+            assert_eq!(waited(&waits), 0, "{what}");
+            assert_rate_holds(&sent, &what);
         }
     }
 
@@ -379,7 +484,7 @@ mod tests {
         assert_eq!(s.poll(MS), Some(CommandSlot::Accel));
         // Both due at 33 and 34 ms; a setpoint expected at 36 ms, told at
         // 28 ms: the window is 32..39 ms, so both go out early.
-        s.expect(CommandSlot::Steering, 36 * MS, 28 * MS);
+        s.expect(CommandSlot::Steering, 36 * MS, 36 * MS, 28 * MS);
         assert_eq!(s.next_deadline_ns(), 28 * MS);
         assert_eq!(s.poll(28 * MS), Some(CommandSlot::Steering));
         assert_eq!(s.poll(29 * MS), Some(CommandSlot::Accel));
@@ -388,11 +493,21 @@ mod tests {
         assert_eq!(s.poll(36 * MS), Some(CommandSlot::Steering));
         // Accel's period restarted at 29 ms.
         assert_eq!(s.next_deadline_ns(), 62 * MS);
-        // Told too late to go before the window: frames go when due.
-        s.expect(CommandSlot::Steering, 64 * MS, 61 * MS);
+        // Told too late for Accel to be off the bus by the earliest
+        // instant: it goes when due.
+        let earliest = 62 * MS + MS / 2;
+        s.expect(
+            CommandSlot::Steering,
+            earliest,
+            64 * MS,
+            61 * MS + MS * 6 / 10,
+        );
         assert_eq!(s.next_deadline_ns(), 62 * MS);
+        // Told in time, though inside the window (from 58.5 ms): early.
+        s.expect(CommandSlot::Steering, earliest, 64 * MS, 61 * MS);
+        assert_eq!(s.next_deadline_ns(), 61 * MS);
         // urgent() ends the window and makes everything due.
-        s.expect(CommandSlot::Steering, 100 * MS, 63 * MS);
+        s.expect(CommandSlot::Steering, 100 * MS, 100 * MS, 63 * MS);
         s.urgent(63 * MS);
         assert_eq!(s.poll(63 * MS), Some(CommandSlot::Accel));
         assert_eq!(s.poll(64 * MS), Some(CommandSlot::Steering));
