@@ -24,6 +24,9 @@
 //!                                       marker every N MCU rows, default 0 (as recorded: none)
 //!   NODE_BENCH_JPEG_THREADS / --jpeg-threads N
 //!                                       preprocess.jpeg_threads (1 or 2), default the params file's
+//!   NODE_BENCH_CPU_DMA_LATENCY_US / --cpu-dma-latency-us N
+//!                                       io.cpu_dma_latency_us: hold a CPU latency request of N us
+//!                                       for the run (as `e2e-steer run` does), default -1 (off)
 //! Prints one JSON line per second (RSS, frames, engaged) and one summary
 //! JSON line per model (`"summary": true`), then a readable table.
 
@@ -192,6 +195,8 @@ struct Opts {
     infer_hz: f64,
     restart_rows: u16,
     jpeg_threads: Option<usize>,
+    /// io.cpu_dma_latency_us (-1: off)
+    cpu_dma_latency_us: i64,
 }
 
 fn opts(root: &Path) -> Opts {
@@ -202,6 +207,7 @@ fn opts(root: &Path) -> Opts {
     let mut inf = env("NODE_BENCH_INFER_HZ");
     let mut rst = env("NODE_BENCH_RESTART_ROWS");
     let mut jt = env("NODE_BENCH_JPEG_THREADS");
+    let mut lat = env("NODE_BENCH_CPU_DMA_LATENCY_US");
     let args: Vec<String> = std::env::args().collect();
     let mut i = 1;
     while i < args.len() {
@@ -213,6 +219,7 @@ fn opts(root: &Path) -> Opts {
             "--infer-hz" => inf = v,
             "--restart-rows" => rst = v,
             "--jpeg-threads" => jt = v,
+            "--cpu-dma-latency-us" => lat = v,
             _ => {
                 i += 1;
                 continue;
@@ -237,6 +244,7 @@ fn opts(root: &Path) -> Opts {
         infer_hz: num(inf, 30.0),
         restart_rows: rst.and_then(|s| s.parse().ok()).unwrap_or(0),
         jpeg_threads: jt.and_then(|s| s.parse().ok()),
+        cpu_dma_latency_us: lat.and_then(|s| s.parse().ok()).unwrap_or(-1),
     }
 }
 
@@ -261,6 +269,12 @@ fn run_one(root: &Path, name: &str, o: &Opts) -> serde_json::Value {
     if let Some(n) = o.jpeg_threads {
         params.preprocess.jpeg_threads = n;
     }
+    params.io.cpu_dma_latency_us = o.cpu_dma_latency_us;
+    params.io.validate().expect("io params");
+    // as `live::run`: held for the run
+    let _cpu_latency = params.io.cpu_latency_request_us().map(|us| {
+        e2e_steer::live::cpu_latency::CpuLatencyRequest::hold(us).expect("cpu_dma_latency")
+    });
     let frames: Vec<Vec<u8>> = ["left_curve", "right_curve", "shadows", "straight"]
         .iter()
         .map(|n| std::fs::read(root.join(format!("tests/data/frames/{n}.jpg"))).expect("frame"))
@@ -502,6 +516,7 @@ fn run_one(root: &Path, name: &str, o: &Opts) -> serde_json::Value {
         "inference_rate_hz": o.infer_hz,
         "jpeg_restart_rows": o.restart_rows,
         "jpeg_threads": params.preprocess.jpeg_threads,
+        "cpu_dma_latency_us": o.cpu_dma_latency_us,
         "frames_sent": frames_sent.load(Ordering::Relaxed),
         "slot": slot.map(|s| serde_json::json!({"received": s.received, "taken": s.taken, "not_newest": s.not_newest})),
         "commands": commands.load(Ordering::Relaxed),
@@ -545,8 +560,8 @@ fn run_one(root: &Path, name: &str, o: &Opts) -> serde_json::Value {
         )
     };
     println!(
-        "model {name}: {:.0} s, camera {} Hz, inference {} Hz, JPEG restart rows {}, jpeg_threads {}",
-        o.secs, o.camera_hz, o.infer_hz, o.restart_rows, params.preprocess.jpeg_threads
+        "model {name}: {:.0} s, camera {} Hz, inference {} Hz, JPEG restart rows {}, jpeg_threads {}, cpu_dma_latency_us {}",
+        o.secs, o.camera_hz, o.infer_hz, o.restart_rows, params.preprocess.jpeg_threads, o.cpu_dma_latency_us
     );
     println!(
         "  {:<34} {:>6} {:>8} {:>8} {:>8}",

@@ -52,3 +52,6 @@ e2e_steer:
       can_interface: can0
       intervention_log: /var/lib/e2e-steer/interventions.jsonl
       publish_can_frames: true
+      # -1: off. 0 (idle CPUs poll) or the C1 exit latency keeps the node's CPUs out of
+      # deep idle states; needs access to /dev/cpu_dma_latency (systemd/README.md)
+      cpu_dma_latency_us: -1

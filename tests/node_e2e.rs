@@ -212,6 +212,8 @@ fn params_file(dir: &Path) -> (PathBuf, PathBuf) {
     p["io"]["intervention_log"] = serde_yaml_ng::Value::String(log.display().to_string());
     p["node"]["stall_timeout_ms"] = serde_yaml_ng::Value::Number(LOADED_TIMEOUT_MS.into());
     p["io"]["publish_cropped_image"] = serde_yaml_ng::Value::Bool(true);
+    // idle CPUs poll while the node runs (checked below where the device is)
+    p["io"]["cpu_dma_latency_us"] = serde_yaml_ng::Value::Number(0.into());
     if p.get("pacmod").is_none() {
         p["pacmod"] = serde_yaml_ng::Value::Mapping(Default::default());
     }
@@ -352,6 +354,8 @@ fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one
     );
 
     // The node.
+    let cpu_latency_dev = std::path::Path::new(e2e_steer::live::cpu_latency::DEVICE);
+    let cpu_latency_before = e2e_steer::live::cpu_latency::current_limit_us(cpu_latency_dev).ok();
     let node_log = d.join("node.log");
     let node_child = Command::new(env!("CARGO_BIN_EXE_e2e-steer"))
         .args(["run", "--params"])
@@ -386,6 +390,13 @@ fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one
             tail(&node_log, 30)
         );
         std::thread::sleep(Duration::from_millis(50));
+    }
+
+    // io.cpu_dma_latency_us: 0 is held while the node runs (here as root;
+    // without the device, the node only warns).
+    if cpu_latency_before.is_some() {
+        let held = e2e_steer::live::cpu_latency::current_limit_us(cpu_latency_dev);
+        assert_eq!(held.ok(), Some(0), "{}", tail(&node_log, 30));
     }
 
     // The subscriber: READY once every reader matched the node's writers.
@@ -532,6 +543,14 @@ fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one
     node.terminate();
     let rc = node.wait_exit(Duration::from_secs(30));
     assert_eq!(rc, 0, "e2e-steer run exit status:\n{}", tail(&node_log, 30));
+    if let Some(before) = cpu_latency_before {
+        let after = e2e_steer::live::cpu_latency::current_limit_us(cpu_latency_dev).ok();
+        assert_eq!(
+            after,
+            Some(before),
+            "the CPU latency request outlived the node"
+        );
+    }
     let mut report = String::new();
     node.child
         .stdout

@@ -16,6 +16,7 @@
 //! held for 0.5 s).
 
 pub mod camera;
+pub mod cpu_latency;
 pub mod crop_tap;
 pub mod inference;
 pub mod outputs;
@@ -106,6 +107,30 @@ fn to_msg(dir_tx: bool, tf: &TimedFrame) -> CanFrameMsg {
     }
 }
 
+/// `io.cpu_dma_latency_us`: a failed request is logged, not fatal (the node
+/// only runs with more latency, as without it).
+fn hold_cpu_latency(latency_us: u32) -> Option<cpu_latency::CpuLatencyRequest> {
+    match cpu_latency::CpuLatencyRequest::hold(latency_us) {
+        Ok(r) => {
+            tracing::info!(
+                latency_us,
+                "holding a CPU latency request ({})",
+                cpu_latency::DEVICE
+            );
+            Some(r)
+        }
+        Err(e) => {
+            tracing::warn!(
+                latency_us,
+                "io.cpu_dma_latency_us: cannot open {}: {e}; running without \
+                 (systemd/README.md: Real-time options)",
+                cpu_latency::DEVICE
+            );
+            None
+        }
+    }
+}
+
 /// Runs the live node until stopped. Returns an error only for start-up
 /// failures; bad input at run time is counted and logged.
 pub fn run(params: &Params, opts: &RunOptions) -> Result<RunReport, LiveError> {
@@ -130,6 +155,11 @@ pub fn run(params: &Params, opts: &RunOptions) -> Result<RunReport, LiveError> {
         None
     };
     let log = InterventionLog::open(&params.io.intervention_log)?;
+    // Held until `run` returns.
+    let _cpu_latency = params
+        .io
+        .cpu_latency_request_us()
+        .and_then(hold_cpu_latency);
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()

@@ -35,6 +35,10 @@ pub struct IoParams {
     /// `sensor_msgs/Image` on `cropped_image_topic`, for debugging.
     pub publish_cropped_image: bool,
     pub cropped_image_topic: String,
+    /// Hold a PM QoS CPU latency request of this many µs while the node
+    /// runs (`/dev/cpu_dma_latency`; 0: idle CPUs poll, never sleep); -1:
+    /// leave the system's idle states alone.
+    pub cpu_dma_latency_us: i64,
 }
 
 impl Default for IoParams {
@@ -51,11 +55,20 @@ impl Default for IoParams {
             can_tx_topic: "/pacmod/can_tx".into(),
             publish_cropped_image: false,
             cropped_image_topic: "/e2e_steer/cropped_image".into(),
+            cpu_dma_latency_us: -1,
         }
     }
 }
 
+/// Above 1 ms a CPU latency request keeps nothing warm that matters here.
+pub const MAX_CPU_DMA_LATENCY_US: i64 = 1000;
+
 impl IoParams {
+    /// The CPU latency to request, if any.
+    pub fn cpu_latency_request_us(&self) -> Option<u32> {
+        u32::try_from(self.cpu_dma_latency_us).ok()
+    }
+
     pub fn validate(&self) -> Result<(), ParamError> {
         for (key, topic) in [
             ("io.camera_topic", &self.camera_topic),
@@ -81,6 +94,15 @@ impl IoParams {
                 ),
             ));
         }
+        if !(-1..=MAX_CPU_DMA_LATENCY_US).contains(&self.cpu_dma_latency_us) {
+            return Err(ParamError::new(
+                "io.cpu_dma_latency_us",
+                format!(
+                    "must be -1 (off) or 0..={MAX_CPU_DMA_LATENCY_US} us, got {}",
+                    self.cpu_dma_latency_us
+                ),
+            ));
+        }
         if self.intervention_log.is_empty() {
             return Err(ParamError::new(
                 "io.intervention_log",
@@ -88,5 +110,28 @@ impl IoParams {
             ));
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_cpu_latency_request_is_off_by_default_and_range_checked() {
+        let mut p = IoParams::default();
+        p.validate().unwrap();
+        assert_eq!(p.cpu_latency_request_us(), None);
+        for ok in [0, 10, MAX_CPU_DMA_LATENCY_US] {
+            p.cpu_dma_latency_us = ok;
+            p.validate().unwrap();
+            assert_eq!(p.cpu_latency_request_us(), Some(ok as u32));
+        }
+        for bad in [-2, MAX_CPU_DMA_LATENCY_US + 1] {
+            p.cpu_dma_latency_us = bad;
+            let e = p.validate().unwrap_err();
+            assert_eq!(e.key, "io.cpu_dma_latency_us");
+            assert!(e.to_string().contains("-1 (off)"), "{e}");
+        }
     }
 }
