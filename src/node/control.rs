@@ -248,8 +248,8 @@ impl ControlCore {
     }
 
     /// A camera frame arrived: if the inference loop will take it, its
-    /// setpoint is expected from one usual latency later until a slow
-    /// frame's (`SetpointForecast`), and the PACMod scheduler clears the
+    /// setpoint is expected between the fastest and the slowest recent
+    /// latency (`SetpointForecast`), and the PACMod scheduler clears the
     /// bus for it.
     fn on_frame_seen(&mut self, recv_ns: u64, now_ns: u64) {
         if !self.frame_gate.admits(recv_ns) {
