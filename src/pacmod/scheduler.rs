@@ -93,9 +93,9 @@ impl CommandScheduler {
     /// A fresh setpoint for `slot` is expected from `earliest_ns` to
     /// `latest_ns` (told at `now_ns`): periodic frames due around then go
     /// out early, from now, so that it finds the bus free (see the module
-    /// doc). The window reaches at most a period past `earliest_ns`.
-    /// Replaced by the next call; ended by [`Self::due_now`] and
-    /// [`Self::urgent`].
+    /// doc). However late `latest_ns`, no slot goes early by more than a
+    /// period: each is due at most a period after its last send. Replaced
+    /// by the next call; ended by [`Self::due_now`] and [`Self::urgent`].
     pub fn expect(&mut self, slot: CommandSlot, earliest_ns: u64, latest_ns: u64, now_ns: u64) {
         if self.clear_margin_ns == 0 || !self.slots[slot as usize].in_use {
             return;
@@ -105,9 +105,8 @@ impl CommandScheduler {
             from: now_ns,
             earliest: earliest_ns,
             start: earliest_ns.saturating_sub(reach),
-            // at most a period long
             end: latest_ns
-                .clamp(earliest_ns, earliest_ns.saturating_add(self.period_ns))
+                .max(earliest_ns)
                 .saturating_add(self.clear_margin_ns),
         });
     }
