@@ -58,13 +58,8 @@ fn tract_outputs(path: &PathBuf, x: &[f32]) -> Vec<(String, Vec<f32>)> {
                 .unwrap_or_else(|| model.node(o.node).name.clone())
         })
         .collect();
-    let opt = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        model.clone().into_optimized()
-    }));
-    let model = match opt {
-        Ok(Ok(m)) => m,
-        _ => model,
-    };
+    // optimised as the node optimises it
+    let (model, _) = e2e_steer::model::optimise(model, true, path);
     let plan = model.into_runnable().unwrap();
     let mut all: Vec<(String, Vec<f32>)> = names.iter().map(|n| (n.clone(), Vec::new())).collect();
     for sample in x.chunks_exact(LEN) {
@@ -200,11 +195,12 @@ fn graph_decoding_equals_raw_head_plus_node_decoding() {
             distinct.len()
         );
     }
-    let ebm_concat = SteeringModel::load(&params("ebm-concat").model).unwrap();
-    eprintln!(
-        "ebm_concat.onnx optimised by tract: {}",
-        ebm_concat.is_optimized()
-    );
+    // tract's full optimiser fails on the concat form; the node's second
+    // route (without tract's ConcatThenEinsum pass) optimises it.
+    for name in ["regression", "ebm", "ebm-concat"] {
+        let m = SteeringModel::load(&params(name).model).unwrap();
+        assert!(m.is_optimized(), "{name} runs unoptimised");
+    }
 }
 
 #[test]

@@ -21,4 +21,4 @@ pub use decode::Grid;
 pub use error::ModelError;
 pub use params::{Formulation, ModelParams};
 pub use prediction::{Distribution, GridKind, Mode, Prediction};
-pub use runtime::SteeringModel;
+pub use runtime::{optimise, SteeringModel};

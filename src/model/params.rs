@@ -61,7 +61,8 @@ pub struct ModelParams {
     pub mdn_weights_output: String,
     pub mdn_means_output: String,
     pub mdn_sigmas_output: String,
-    /// Run tract's optimiser (falls back to the unoptimised graph if it fails).
+    /// Run tract's optimiser (`model::optimise`: without its ConcatThenEinsum
+    /// pass if the full one fails, the unoptimised graph if that fails too).
     pub optimize: bool,
 }
 

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use tract_onnx::prelude::*;
+use tract_onnx::tract_core::optim::Optimizer;
 
 use super::decode::{argmax, argmin, first_non_finite, softmax_into, Grid};
 use super::{Distribution, Formulation, GridKind, ModelError, ModelParams, Prediction};
@@ -257,9 +258,10 @@ impl SteeringModel {
     }
 }
 
-/// tract's optimiser, with the fallback for graphs it cannot optimise (its
-/// declutter pass panics on the reference EBM "Expand + Concat + Gemm").
-fn optimise(typed: TypedModel, enabled: bool, path: &Path) -> (TypedModel, bool) {
+/// tract's optimiser as the node runs it (`model.optimize`), with the
+/// fallbacks for graphs it cannot optimise in full: the model and whether
+/// it was optimised. `path` is for the log.
+pub fn optimise(typed: TypedModel, enabled: bool, path: &Path) -> (TypedModel, bool) {
     if !enabled {
         return (typed, false);
     }
@@ -267,20 +269,58 @@ fn optimise(typed: TypedModel, enabled: bool, path: &Path) -> (TypedModel, bool)
     let why = match attempt {
         Ok(Ok(optimized)) => return (optimized, true),
         Ok(Err(e)) => format!("{e:#}"),
-        Err(panic) => panic
-            .downcast_ref::<String>()
-            .cloned()
-            .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
-            .unwrap_or_else(|| "panic".into()),
+        Err(panic) => panic_message(panic),
     };
-    // tract's message can embed a dump of the whole patch: keep the first line.
-    let why: String = why.lines().next().unwrap_or("").chars().take(300).collect();
+    // The concat form of the EBM head (`Concat(Expand(features),
+    // candidates) -> Gemm`) trips tract's `ConcatThenEinsum` declutter
+    // pass (it splits the Gemm along the concatenated axis, then cannot
+    // substitute the broadcast half). Without that one pass, tract
+    // declutters and compiles the rest as usual.
+    let attempt = catch_unwind(AssertUnwindSafe(|| {
+        let mut model = typed.clone();
+        let mut declutter = Optimizer::declutter();
+        declutter
+            .passes
+            .retain(|p| !format!("{p:?}").starts_with("ConcatThenEinsum"));
+        declutter.optimize(&mut model)?;
+        model.optimize()?;
+        Ok::<_, TractError>(model)
+    }));
+    match attempt {
+        Ok(Ok(optimized)) => {
+            tracing::info!(
+                model = %path.display(),
+                reason = %first_line(&why),
+                "tract's full optimiser failed; optimised without its ConcatThenEinsum pass"
+            );
+            return (optimized, true);
+        }
+        Ok(Err(e)) => {
+            tracing::debug!(reason = %format!("{e:#}"), "second optimiser attempt failed")
+        }
+        Err(panic) => {
+            tracing::debug!(reason = %panic_message(panic), "second optimiser attempt panicked")
+        }
+    }
     tracing::warn!(
         model = %path.display(),
-        reason = %why,
+        reason = %first_line(&why),
         "tract could not optimise the model; running it unoptimised (slower)"
     );
     (typed, false)
+}
+
+fn panic_message(panic: Box<dyn std::any::Any + Send>) -> String {
+    panic
+        .downcast_ref::<String>()
+        .cloned()
+        .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+        .unwrap_or_else(|| "panic".into())
+}
+
+/// tract's message can embed a dump of the whole patch: the first line.
+fn first_line(why: &str) -> String {
+    why.lines().next().unwrap_or("").chars().take(300).collect()
 }
 
 /// Names and concrete shapes of a typed model's outputs.
