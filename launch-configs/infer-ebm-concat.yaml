@@ -1,5 +1,5 @@
 # e2e-steer infer --params launch-configs/infer-ebm-concat.yaml tests/data/frames/*.jpg
-# EBM in the reference export's Expand+Concat form; tract's full optimiser fails on it, the node optimises it without tract's ConcatThenEinsum pass.
+# EBM in the reference export's Expand+Concat form; the node splits its head before loading it (src/model/rewrite.rs).
 e2e_steer:
   ros__parameters:
     preprocess:

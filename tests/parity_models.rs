@@ -38,10 +38,10 @@ fn params(name: &str) -> Params {
     Params::from_file(&root().join(format!("launch-configs/infer-{name}.yaml"))).unwrap()
 }
 
-/// All outputs of a model file with tract (optimised where tract can).
-fn tract_outputs(path: &PathBuf, x: &[f32]) -> Vec<(String, Vec<f32>)> {
-    let model = tract_onnx::onnx()
-        .model_for_path(path)
+/// All outputs of a model file with tract, read and optimised as the node
+/// reads and optimises it (`split`: the EBM concat head split first).
+fn tract_outputs(path: &std::path::Path, x: &[f32], split: bool) -> Vec<(String, Vec<f32>)> {
+    let model = e2e_steer::model::onnx_model_for_path(path, split)
         .unwrap()
         .with_input_fact(0, f32::fact([1, 3, 68, 264]).into())
         .unwrap()
@@ -58,8 +58,8 @@ fn tract_outputs(path: &PathBuf, x: &[f32]) -> Vec<(String, Vec<f32>)> {
                 .unwrap_or_else(|| model.node(o.node).name.clone())
         })
         .collect();
-    // optimised as the node optimises it
-    let (model, _) = e2e_steer::model::optimise(model, true, path);
+    let (model, optimised) = e2e_steer::model::optimise(model, true, path);
+    assert!(optimised, "{}: not optimised", path.display());
     let plan = model.into_runnable().unwrap();
     let mut all: Vec<(String, Vec<f32>)> = names.iter().map(|n| (n.clone(), Vec::new())).collect();
     for sample in x.chunks_exact(LEN) {
@@ -94,15 +94,26 @@ fn tract_matches_onnxruntime_on_every_model_file() {
             ],
         );
         let ort: OrtOut = serde_json::from_str(&json).unwrap();
-        let ours = tract_outputs(&file, &x);
+        let mut ours = tract_outputs(&file, &x, true);
         assert_eq!(
             ours.len(),
             ort.outputs.len(),
             "{}: output count",
             file.display()
         );
+        if file.ends_with("ebm_concat.onnx") {
+            // Unsplit, tract's full optimiser fails on it; the node's second
+            // route (without tract's ConcatThenEinsum pass) must agree too.
+            let unsplit = tract_outputs(&file, &x, false);
+            ours.extend(
+                unsplit
+                    .into_iter()
+                    .map(|(n, v)| (format!("{n} (unsplit)"), v)),
+            );
+        }
         for (name, values) in ours {
-            let reference: Vec<f32> = ort.outputs[&name].iter().flatten().copied().collect();
+            let output = name.trim_end_matches(" (unsplit)");
+            let reference: Vec<f32> = ort.outputs[output].iter().flatten().copied().collect();
             assert_eq!(
                 values.len(),
                 reference.len(),
@@ -195,8 +206,7 @@ fn graph_decoding_equals_raw_head_plus_node_decoding() {
             distinct.len()
         );
     }
-    // tract's full optimiser fails on the concat form; the node's second
-    // route (without tract's ConcatThenEinsum pass) optimises it.
+    // The node optimises every form, the concat one after splitting its head.
     for name in ["regression", "ebm", "ebm-concat"] {
         let m = SteeringModel::load(&params(name).model).unwrap();
         assert!(m.is_optimized(), "{name} runs unoptimised");

@@ -15,10 +15,11 @@ pub mod decode;
 mod error;
 mod params;
 mod prediction;
+mod rewrite;
 mod runtime;
 
 pub use decode::Grid;
 pub use error::ModelError;
 pub use params::{Formulation, ModelParams};
 pub use prediction::{Distribution, GridKind, Mode, Prediction};
-pub use runtime::{optimise, SteeringModel};
+pub use runtime::{onnx_model_for_path, optimise, SteeringModel};

@@ -61,8 +61,10 @@ pub struct ModelParams {
     pub mdn_weights_output: String,
     pub mdn_means_output: String,
     pub mdn_sigmas_output: String,
-    /// Run tract's optimiser (`model::optimise`: without its ConcatThenEinsum
-    /// pass if the full one fails, the unoptimised graph if that fails too).
+    /// Split an EBM concat head (`rewrite.rs`) and run tract's optimiser
+    /// (`model::optimise`: without its ConcatThenEinsum pass if the full one
+    /// fails, the unoptimised graph if that fails too). `false`: the graph
+    /// as in the file, unoptimised.
     pub optimize: bool,
 }
 

@@ -60,9 +60,8 @@ impl SteeringModel {
         };
         params.validate().map_err(|e| load_err(e.to_string()))?;
         let input_shape = [1, 3, params.input_height, params.input_width];
-        let mut model = tract_onnx::onnx()
-            .model_for_path(&path)
-            .map_err(|e| load_err(format!("{e:#}")))?;
+        let mut model =
+            onnx_model_for_path(&path, params.optimize).map_err(|e| load_err(format!("{e:#}")))?;
 
         let inputs = model
             .input_outlets()
@@ -256,6 +255,34 @@ impl SteeringModel {
             distribution,
         })
     }
+}
+
+/// Reads an ONNX file as `SteeringModel::load` does. With `rewrite`, the
+/// EBM concat head is split first (`rewrite.rs`; exact, logged).
+pub fn onnx_model_for_path(path: &Path, rewrite: bool) -> TractResult<InferenceModel> {
+    let onnx = tract_onnx::onnx();
+    let mut proto = onnx.proto_model_for_path(path)?;
+    if rewrite {
+        if let Some(graph) = proto.graph.as_mut() {
+            let n = super::rewrite::split_concat_gemms(graph);
+            if n > 0 {
+                tracing::info!(
+                    model = %path.display(),
+                    heads = n,
+                    "EBM concat head split into features and candidates (same energies, less work)"
+                );
+            }
+        }
+    }
+    let dir = path.parent().and_then(Path::to_str);
+    let parsed = onnx.parse(&proto, dir)?;
+    if !parsed.unresolved_inputs.is_empty() {
+        return Err(TractError::msg(format!(
+            "unresolved inputs: {:?}",
+            parsed.unresolved_inputs
+        )));
+    }
+    Ok(parsed.model)
 }
 
 /// tract's optimiser as the node runs it (`model.optimize`), with the
