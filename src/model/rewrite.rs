@@ -175,8 +175,17 @@ fn plan_for(g: &GraphProto, gemm: usize, n: &NodeProto) -> Option<Plan> {
     if rows < 1 || k_c < 1 || k_f < 1 || h < 1 || !broadcasts_rows {
         return None;
     }
+    // The bias stays on the features' Gemm, whose output is one row: it
+    // must be a stored row bias ([h] or [1, h]).
     let bias = match n.input.get(2) {
-        Some(b) if !b.is_empty() => Some(b.clone()),
+        Some(b) if !b.is_empty() => {
+            let dims = &initializer(g, b)?.dims;
+            let row = matches!(dims.as_slice(), [d] | [1, d] if *d == h);
+            if !row {
+                return None;
+            }
+            Some(b.clone())
+        }
         _ => None,
     };
     let (h, k, k_c, k_f) = (h as usize, k as usize, k_c as usize, k_f as usize);
@@ -324,6 +333,41 @@ mod tests {
             let mut m = proto(other);
             assert_eq!(split_concat_gemms(m.graph.as_mut().unwrap()), 0, "{other}");
         }
+    }
+
+    /// Near misses are left alone: a scaled Gemm, a per-candidate bias,
+    /// candidates that are a graph input.
+    #[test]
+    fn near_misses_are_left_as_they_are() {
+        let gemm = |g: &mut GraphProto| -> usize {
+            g.node.iter().position(|n| n.op_type == "Gemm").unwrap()
+        };
+        let mut m = proto("ebm_concat.onnx");
+        let g = m.graph.as_mut().unwrap();
+        let i = gemm(g);
+        g.node[i].attribute.push(pb::AttributeProto {
+            name: "alpha".into(),
+            r#type: pb::attribute_proto::AttributeType::Float as i32,
+            f: 2.0,
+            ..pb::AttributeProto::default()
+        });
+        assert_eq!(split_concat_gemms(g), 0, "alpha 2");
+
+        let mut m = proto("ebm_concat.onnx");
+        let g = m.graph.as_mut().unwrap();
+        let i = gemm(g);
+        let bias = g.node[i].input[2].clone();
+        let b = g.initializer.iter_mut().find(|t| t.name == bias).unwrap();
+        *b = tensor(bias, [512, 100], &vec![0.5; 512 * 100]);
+        assert_eq!(split_concat_gemms(g), 0, "per-candidate bias");
+
+        let mut m = proto("ebm_concat.onnx");
+        let g = m.graph.as_mut().unwrap();
+        g.input.push(pb::ValueInfoProto {
+            name: "candidates".into(),
+            ..pb::ValueInfoProto::default()
+        });
+        assert_eq!(split_concat_gemms(g), 0, "candidates as an input");
     }
 
     /// The split graph computes the same energies as the original, run
