@@ -190,7 +190,7 @@ fn plan_for(g: &GraphProto, gemm: usize, n: &NodeProto) -> Option<Plan> {
     };
     let (h, k, k_c, k_f) = (h as usize, k as usize, k_c as usize, k_f as usize);
     let values = floats(w)?;
-    // Column j of the logical [k, h] weight (row j of W^T), as [h].
+    // The logical [k, h] weight at (r, col), whatever W's layout.
     let weight = |row: usize, col: usize| {
         if trans_b {
             values[col * k + row]
