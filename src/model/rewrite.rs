@@ -312,18 +312,12 @@ mod tests {
             before,
             "Expand + Concat + Gemm -> Gemm + MatMul + Add"
         );
-        let w_f = g
-            .initializer
-            .iter()
-            .find(|t| t.name.ends_with("split.w_f"))
-            .unwrap();
-        assert_eq!(w_f.dims, [100, 1664]);
-        let w_c = g
-            .initializer
-            .iter()
-            .find(|t| t.name.ends_with("split.w_c"))
-            .unwrap();
-        assert_eq!(w_c.dims, [1, 100]);
+        let dims = |suffix: &str| {
+            let t = g.initializer.iter().find(|t| t.name.ends_with(suffix));
+            t.map(|t| t.dims.clone())
+        };
+        assert_eq!(dims("split.w_f"), Some(vec![100, 1664]));
+        assert_eq!(dims("split.w_c"), Some(vec![1, 100]));
         for other in [
             "ebm.onnx",
             "regression.onnx",
