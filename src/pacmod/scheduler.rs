@@ -83,8 +83,8 @@ impl CommandScheduler {
         }
     }
 
-    /// Turns on [`Self::expect`] with a window of `margin_ns` on either side
-    /// of the expected instant (0: off).
+    /// Turns on [`Self::expect`], with the cleared window reaching
+    /// `margin_ns` past either end of the expected span (0: off).
     pub fn with_clear_margin(mut self, margin_ns: u64) -> Self {
         self.clear_margin_ns = margin_ns;
         self
