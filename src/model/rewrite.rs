@@ -20,9 +20,9 @@
 //! is left as it is.
 
 use tract_onnx::pb::{self, GraphProto, NodeProto, TensorProto};
+use tract_onnx::prelude::Datum;
 
 const FLOAT: i32 = pb::tensor_proto::DataType::Float as i32;
-const INT64: i32 = pb::tensor_proto::DataType::Int64 as i32;
 
 /// Rewrites every EBM concat head of `graph`; returns how many.
 pub fn split_concat_gemms(graph: &mut GraphProto) -> usize {
@@ -83,39 +83,16 @@ fn initializer<'g>(g: &'g GraphProto, name: &str) -> Option<&'g TensorProto> {
     g.initializer.iter().find(|t| t.name == name)
 }
 
-fn floats(t: &TensorProto) -> Option<Vec<f32>> {
-    if t.data_type != FLOAT || t.segment.is_some() {
+/// The values of a stored tensor of type `T`, decoded by tract-onnx (any
+/// of the proto's storage fields); `None` for another type or external data.
+fn values<T: Datum + Copy>(t: &TensorProto) -> Option<Vec<T>> {
+    let resolver = tract_onnx::data_resolver::default();
+    let tensor = tract_onnx::tensor::load_tensor(&*resolver, t, None).ok()?;
+    if tensor.datum_type() != T::datum_type() {
         return None;
     }
-    let n: i64 = t.dims.iter().product();
-    let v: Vec<f32> = if !t.raw_data.is_empty() {
-        let chunks = t.raw_data.chunks_exact(4);
-        chunks
-            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-            .collect()
-    } else {
-        t.float_data.clone()
-    };
-    (v.len() as i64 == n).then_some(v)
-}
-
-fn ints(t: &TensorProto) -> Option<Vec<i64>> {
-    if t.data_type != INT64 || t.segment.is_some() {
-        return None;
-    }
-    if !t.raw_data.is_empty() {
-        let chunks = t.raw_data.chunks_exact(8);
-        let mut b8 = [0u8; 8];
-        return Some(
-            chunks
-                .map(|b| {
-                    b8.copy_from_slice(b);
-                    i64::from_le_bytes(b8)
-                })
-                .collect(),
-        );
-    }
-    Some(t.int64_data.clone())
+    let view = tensor.to_plain_array_view::<T>().ok()?;
+    Some(view.iter().copied().collect())
 }
 
 fn tensor(name: String, dims: [usize; 2], values: &[f32]) -> TensorProto {
@@ -161,7 +138,7 @@ fn plan_for(g: &GraphProto, gemm: usize, n: &NodeProto) -> Option<Plan> {
         .find(|(_, e, _)| producer(g, e).is_some_and(|p| g.node[p].op_type == "Expand"))?;
     let expand = producer(g, e_out)?;
     let e = &g.node[expand];
-    let shape = ints(initializer(g, e.input.get(1)?)?)?;
+    let shape = values::<i64>(initializer(g, e.input.get(1)?)?)?;
     let cands = initializer(g, cand)?;
     let w = initializer(g, &n.input[1])?;
     let [rows, k_c] = <[i64; 2]>::try_from(cands.dims.as_slice()).ok()?;
@@ -189,7 +166,7 @@ fn plan_for(g: &GraphProto, gemm: usize, n: &NodeProto) -> Option<Plan> {
         _ => None,
     };
     let (h, k, k_c, k_f) = (h as usize, k as usize, k_c as usize, k_f as usize);
-    let values = floats(w)?;
+    let values = values::<f32>(w)?;
     // The logical [k, h] weight at (r, col), whatever W's layout.
     let weight = |row: usize, col: usize| {
         if trans_b {
