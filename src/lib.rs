@@ -27,6 +27,7 @@ pub use e2e_steer_core::{
 
 pub mod bag;
 pub mod can;
+pub mod dataset;
 pub mod live;
 pub mod replay;
 pub mod ros;

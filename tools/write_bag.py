@@ -39,6 +39,8 @@ SPEC (every key but `messages` optional; unknown keys are errors):
                                     on Humble/Jazzy) and one merged metadata.yaml;
                                     every file registers every topic
   exclude_topics: [name, ...]       topics left out of the bag
+  custom_data: {key: value, ...}    metadata.yaml custom_data (strings; rosbag2
+                                    metadata version 6 and later)
   topics:                           registered in this order, before any message;
     - name: /camera/image/compressed  topics only named by messages follow, in order
       type: sensor_msgs/msg/CompressedImage  of first use (every topic is in every
@@ -118,9 +120,9 @@ uint8[8] data
 """
 
 TOP_KEYS = {"description", "typestore", "dbc", "seed", "order", "topics", "messages", "bags"}
-BAG_KEYS = {"storage", "compression", "chunk_bytes", "version", "split", "exclude_topics"}
+BAG_KEYS = {"storage", "compression", "chunk_bytes", "version", "split", "exclude_topics", "custom_data"}
 BAG_DEFAULTS = {"storage": "mcap", "compression": "none", "chunk_bytes": None, "version": 9, "split": False,
-                "exclude_topics": []}
+                "exclude_topics": [], "custom_data": {}}
 MESSAGE_KEYS = {"topic", "type", "log_ns", "part", "repeat"}
 HEADER_KEYS = {"stamp_ns", "frame_id"}
 PAYLOAD_KEYS = {"file", "hex", "random"}
@@ -412,6 +414,9 @@ def bag_settings(spec: dict) -> dict[str, dict]:
             raise SpecError(f"{where}: chunk_bytes must be in 1..{MCAP_CHUNK_LIMIT}")
         if s["version"] not in (8, 9):
             raise SpecError(f"{where}: version must be 8 or 9")
+        cd = s["custom_data"]
+        if not isinstance(cd, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in cd.items()):
+            raise SpecError(f"{where}: custom_data must map strings to strings")
     return bags
 
 
@@ -449,6 +454,8 @@ def write_storage(path: Path, settings: dict, ts, topics: list[Topic], msgs: lis
     writer = writer_class(settings)(path, version=settings["version"], storage_plugin=plugin)
     if settings["compression"] != "none":
         writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+    for key, value in settings["custom_data"].items():
+        writer.set_custom_data(key, value)
     with writer:
         conns = {t.name: writer.add_connection(t.name, t.msgtype, typestore=ts, offered_qos_profiles=t.qos)
                  for t in topics}

@@ -24,6 +24,10 @@ pub(crate) struct BagInfo {
     pub compression_format: Option<String>,
     #[serde(default)]
     pub compression_mode: Option<String>,
+    /// `custom_data` (metadata version 6 and later): free key -> value
+    /// strings the recorder was given.
+    #[serde(default)]
+    pub custom_data: Option<std::collections::BTreeMap<String, String>>,
 }
 
 #[derive(Debug, Deserialize)]

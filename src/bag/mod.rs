@@ -172,6 +172,7 @@ pub struct BagReader {
     files: Vec<StorageFile>,
     topics: Vec<TopicInfo>,
     time_range_ns: Option<(u64, u64)>,
+    custom_data: BTreeMap<String, String>,
 }
 
 impl BagReader {
@@ -233,7 +234,9 @@ impl BagReader {
                     message_count: t.message_count,
                 })
                 .collect();
-            Ok(Self::new(path, storage, files, Some(topics)))
+            let mut bag = Self::new(path, storage, files, Some(topics));
+            bag.custom_data = info.custom_data.unwrap_or_default();
+            Ok(bag)
         } else {
             let storage = sniff_storage(path)?;
             let file = open_file(path, storage, &mut names)?;
@@ -258,7 +261,13 @@ impl BagReader {
             files,
             topics,
             time_range_ns,
+            custom_data: BTreeMap::new(),
         }
+    }
+
+    /// `metadata.yaml`'s `custom_data` (empty for a single storage file).
+    pub fn custom_data(&self) -> &BTreeMap<String, String> {
+        &self.custom_data
     }
 
     /// The path the bag was opened from.

@@ -8,6 +8,7 @@ mod run;
 use std::process::ExitCode;
 
 mod can;
+mod dataset;
 mod pacmod_sim;
 mod replay;
 mod synth;
@@ -51,6 +52,9 @@ enum Command {
     Synth(synth::SynthCommand),
     /// Replay a rosbag2 recording through the node core (simulated time) and report.
     Replay(Box<replay::ReplayArgs>),
+    /// Training datasets: export rosbag2 recordings through the node's pre-processing.
+    #[command(subcommand)]
+    Dataset(dataset::DatasetCommand),
 }
 
 pub fn main() -> ExitCode {
@@ -66,6 +70,7 @@ pub fn main() -> ExitCode {
         Command::Params(cmd) => params::run(cmd),
         Command::Synth(cmd) => synth::run(cmd),
         Command::Replay(args) => replay::run(*args),
+        Command::Dataset(cmd) => dataset::run(cmd),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
