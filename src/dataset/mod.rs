@@ -406,20 +406,29 @@ pub fn tensor_to_nhwc(tensor: &[f32], height: usize, width: usize, out: &mut [u8
     }
 }
 
-/// Pre-processes one parsed frame into `out`; `Err(true)`: unsupported
-/// format, `Err(false)`: the pre-processor refused it.
-fn preprocess(pre: &mut Preprocessor, frame: &Frame, out: &mut [u8]) -> Result<(), bool> {
+/// What pre-processing made of one frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Decoded {
+    Done,
+    /// A format or encoding the node does not take.
+    Unsupported,
+    /// The pre-processor refused it (corrupt, wrong size).
+    Refused,
+}
+
+/// Pre-processes one parsed frame into `out`.
+fn preprocess(pre: &mut Preprocessor, frame: &Frame, out: &mut [u8]) -> Decoded {
     let p = pre.params().clone();
     let r = match &frame.kind {
         Some(Payload::Compressed(img)) => {
             if crate::node::CompressedCodec::parse(&img.format).is_none() {
-                return Err(true);
+                return Decoded::Unsupported;
             }
             pre.process_compressed(&img.format, &img.data)
         }
         Some(Payload::Raw(img)) => {
             if crate::node::RawEncoding::parse(&img.encoding).is_none() {
-                return Err(true);
+                return Decoded::Unsupported;
             }
             pre.process_raw(
                 img.width as usize,
@@ -429,14 +438,14 @@ fn preprocess(pre: &mut Preprocessor, frame: &Frame, out: &mut [u8]) -> Result<(
                 &img.data,
             )
         }
-        None => return Err(true),
+        None => return Decoded::Unsupported,
     };
     match r {
         Ok(t) => {
             tensor_to_nhwc(t, p.output_height, p.output_width, out);
-            Ok(())
+            Decoded::Done
         }
-        Err(_) => Err(false),
+        Err(_) => Decoded::Refused,
     }
 }
 
@@ -455,8 +464,13 @@ pub fn export(
     let mut plans = Vec::with_capacity(bags.len());
     for path in bags {
         let reader = BagReader::open(path)?;
-        let streams = streams_of(&reader, opts)?;
-        plans.push((path.clone(), reader, streams));
+        let (info, streams) = streams_of(&reader, opts)?;
+        plans.push(Plan {
+            path: path.clone(),
+            reader,
+            info,
+            streams,
+        });
     }
     let r = export_all(plans, out, opts, progress);
     if r.is_err() {
@@ -493,8 +507,16 @@ fn streams_of(
     Ok((info, streams))
 }
 
+/// One recording, opened and checked.
+struct Plan {
+    path: PathBuf,
+    reader: BagReader,
+    info: RecordingInfo,
+    streams: Vec<CameraStream>,
+}
+
 fn export_all(
-    plans: Vec<(PathBuf, BagReader, (RecordingInfo, Vec<CameraStream>))>,
+    plans: Vec<Plan>,
     out: &Path,
     opts: &ExportOptions,
     mut progress: impl FnMut(&str, u64),
@@ -520,7 +542,13 @@ fn export_all(
     let mut next_sequence = 0u64;
     let row_len: usize = IMAGE_SHAPE.iter().product();
     let mut pixels = vec![0u8; row_len * BATCH];
-    for (r_index, (path, reader, (info, streams))) in plans.into_iter().enumerate() {
+    for (r_index, plan) in plans.into_iter().enumerate() {
+        let Plan {
+            path,
+            reader,
+            info,
+            streams,
+        } = plan;
         let mut name = bag_name(&path);
         while !names.insert(name.clone()) {
             name = format!("{name}-{r_index}");
@@ -579,12 +607,12 @@ fn export_all(
                     };
                     let new_run = gap.breaks(frame.stamp_ns);
                     let ok = match result {
-                        Ok(()) => true,
-                        Err(true) => {
+                        Decoded::Done => true,
+                        Decoded::Unsupported => {
                             rep.dropped.unsupported += 1;
                             false
                         }
-                        Err(false) => {
+                        Decoded::Refused => {
                             rep.dropped.decode_error += 1;
                             false
                         }
@@ -693,13 +721,13 @@ fn decode_batch(
     frames: &[Result<Frame, BagError>],
     pixels: &mut [u8],
     row_len: usize,
-) -> Vec<Result<(), bool>> {
+) -> Vec<Decoded> {
     let n = pres.len();
-    let mut results: Vec<Result<(), bool>> = vec![Err(true); frames.len()];
+    let mut results = vec![Decoded::Unsupported; frames.len()];
     let rows: Vec<&mut [u8]> = pixels.chunks_mut(row_len).take(frames.len()).collect();
     // frame k goes to pre-processor k % n
-    let mut work: Vec<Vec<(usize, &mut [u8], &mut Result<(), bool>)>> =
-        (0..n).map(|_| Vec::new()).collect();
+    type Item<'a> = (usize, &'a mut [u8], &'a mut Decoded);
+    let mut work: Vec<Vec<Item<'_>>> = (0..n).map(|_| Vec::new()).collect();
     for (k, (row, res)) in rows.into_iter().zip(results.iter_mut()).enumerate() {
         work[k % n].push((k, row, res));
     }
