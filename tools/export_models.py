@@ -46,6 +46,16 @@ TARGET_STD_RAD = 0.7  # std of the calibrated "steering signal" over the calibra
 
 # One seed per formulation; the two (or three) files of a formulation share it.
 SEEDS = {"regression": 1001, "classification": 2002, "mdn": 3003, "ebm": 4004}
+# The parameter sets: the four formulations, and the variants the reference forms need
+# (refform_mae and refform_classifier share the regression / classification weights).
+PARAM_SETS = {
+    "regression": {"formulation": "regression"},
+    "classification": {"formulation": "classification"},
+    "mdn": {"formulation": "mdn"},
+    "ebm": {"formulation": "ebm"},
+    "mdn_refform": {"formulation": "mdn", "seed": 3013, "last_act": "tanh"},
+    "ebm_refform": {"formulation": "ebm", "seed": 4014, "dead": 0.4},
+}
 CALIB_SEED = 77
 
 # (out_channels, kernel, stride) of the PilotNet backbone
@@ -107,17 +117,20 @@ def backbone(x: np.ndarray, p: dict) -> np.ndarray:
     return a.reshape(a.shape[0], -1)
 
 
-def fc_trunk(feat: np.ndarray, p: dict) -> np.ndarray:
+def fc_trunk(feat: np.ndarray, p: dict, last_act: str = "lrelu") -> np.ndarray:
     a = lrelu(bn(feat @ f64(p, "fc1.weight").T + f64(p, "fc1.bias"), p, "fc1.bn"))
     a = lrelu(bn(a @ f64(p, "fc2.weight").T + f64(p, "fc2.bias"), p, "fc2.bn"))
-    return lrelu(a @ f64(p, "fc3.weight").T + f64(p, "fc3.bias"))
+    z = a @ f64(p, "fc3.weight").T + f64(p, "fc3.bias")
+    return np.tanh(z) if last_act == "tanh" else lrelu(z)
 
 
 def ebm_energies_ref(feat: np.ndarray, p: dict) -> np.ndarray:
     c = grid().astype(np.float64)[:, None]  # [512,1]
     u = (feat @ f64(p, "ebm.fc1.weight_f").T)[:, None, :] + (c @ f64(p, "ebm.fc1.weight_c").T)[None] + f64(p, "ebm.fc1.bias")
-    a = lrelu(u)
-    a = lrelu(a @ f64(p, "ebm.fc2.weight").T + f64(p, "ebm.fc2.bias"))
+    with_bn = "ebm.fc1.bn.gamma" in p  # the reference form has BN after the first two layers
+    a = lrelu(bn(u, p, "ebm.fc1.bn") if with_bn else u)
+    z = a @ f64(p, "ebm.fc2.weight").T + f64(p, "ebm.fc2.bias")
+    a = lrelu(bn(z, p, "ebm.fc2.bn") if with_bn else z)
     a = lrelu(a @ f64(p, "ebm.fc3.weight").T + f64(p, "ebm.fc3.bias"))
     e = a @ f64(p, "ebm.fc4.weight").T + f64(p, "ebm.fc4.bias")
     return e[..., 0]  # [N,512]
@@ -175,8 +188,12 @@ def set_bn(p: dict, rng: np.random.Generator, name: str, z: np.ndarray) -> None:
     p[f"{name}.var"] = r4a(z.var(axis=axes)).astype(np.float32)
 
 
-def make_params(formulation: str, calib: np.ndarray) -> dict:
-    rng = np.random.default_rng(SEEDS[formulation])
+def make_params(formulation: str, calib: np.ndarray, seed: int | None = None, last_act: str = "lrelu",
+                dead: float = 0.0) -> dict:
+    """Seeded parameters of one formulation. `seed`, `last_act` (the trunk's last activation,
+    "tanh" in the reference MDN) and `dead` (the fraction of dead units, see `kill_units`) make
+    the variants of the reference forms; the defaults give the original files' parameters."""
+    rng = np.random.default_rng(SEEDS[formulation] if seed is None else seed)
     p: dict = {}
     a = calib
     cin = 3
@@ -187,6 +204,8 @@ def make_params(formulation: str, calib: np.ndarray) -> dict:
         p[f"{n}.bias"] = torch_bias(rng, cout, fan).astype(np.float32)
         z = conv2d(a, f64(p, f"{n}.weight"), f64(p, f"{n}.bias"), s)
         set_bn(p, rng, f"{n}.bn", z)
+        if dead and i > 0:
+            kill_units(p, rng, f"{n}.bn", dead)
         a = lrelu(bn(z, p, f"{n}.bn"))
         cin = cout
     feat = a.reshape(a.shape[0], -1)
@@ -194,6 +213,8 @@ def make_params(formulation: str, calib: np.ndarray) -> dict:
 
     if formulation == "ebm":
         make_ebm_head(p, rng, feat)
+        if dead:
+            add_ebm_bn_and_dead_units(p, rng, dead)
         return p
 
     # FC trunk 1664 -> 100 -BN- 50 -BN- 10
@@ -204,7 +225,7 @@ def make_params(formulation: str, calib: np.ndarray) -> dict:
             z = feat @ f64(p, f"{name}.weight").T + f64(p, f"{name}.bias")
             set_bn(p, rng, f"{name}.bn", z)
             feat = lrelu(bn(z, p, f"{name}.bn"))
-    h = fc_trunk(a.reshape(a.shape[0], -1), p)  # [N,10]
+    h = fc_trunk(a.reshape(a.shape[0], -1), p, last_act)  # [N,10]
 
     # a calibrated linear "steering signal" s = h.v + b0 with mean 0, std TARGET_STD_RAD
     v = he(rng, (10,), 10)
@@ -274,6 +295,52 @@ def make_ebm_head(p: dict, rng: np.random.Generator, feat: np.ndarray) -> None:
     for name, (n_in, n_out) in (("ebm.fc2", (100, 50)), ("ebm.fc3", (50, 10)), ("ebm.fc4", (10, 1))):
         p[f"{name}.weight"] = np.abs(he(rng, (n_out, n_in), n_in)).astype(np.float32)
         p[f"{name}.bias"] = torch_bias(rng, n_out, n_in).astype(np.float32)
+
+
+DENORMAL = 1e-39  # below float32's smallest normal, 1.18e-38
+
+
+def kill_units(p: dict, rng: np.random.Generator, bn_name: str, frac: float) -> None:
+    """Dead units, as training leaves them in the reference EBM exports: a BN scale (and shift)
+    of denormal size, so the unit's output, and its folded Conv weights, are denormal floats."""
+    c = p[f"{bn_name}.gamma"].size
+    dead = rng.choice(c, int(round(frac * c)), replace=False)
+    p[f"{bn_name}.gamma"][dead] = (DENORMAL * rng.uniform(0.1, 1.0, dead.size)).astype(np.float32)
+    p[f"{bn_name}.beta"][dead] = (DENORMAL * rng.standard_normal(dead.size)).astype(np.float32)
+
+
+def add_ebm_bn_and_dead_units(p: dict, rng: np.random.Generator, frac: float) -> None:
+    """The reference EBM head: BatchNorm after its first two layers, and many dead units.
+
+    BN 1 is a positive scale per unit (its running mean makes the shift zero), so the
+    first-layer kinks stay where `make_ebm_head` put them; BN 2 is a positive affine map.
+    Both keep the energy convex in the candidate. A fraction `frac` of the units of each
+    layer is dead: weights, bias and BN parameters of denormal size (as in ebm-512-s1, where
+    most first- and second-layer weights are denormal floats).
+    """
+    for name, n in (("ebm.fc1.bn", 100), ("ebm.fc2.bn", 50)):
+        gamma = rng.uniform(0.8, 1.25, n)
+        var = rng.uniform(0.5, 2.0, n)
+        beta = (0.1 if name == "ebm.fc1.bn" else 0.05) * rng.standard_normal(n)
+        mean = beta * np.sqrt(var + BN_EPS) / gamma if name == "ebm.fc1.bn" else 0.1 * rng.standard_normal(n)
+        for k, v in (("gamma", gamma), ("beta", beta), ("mean", mean), ("var", var)):
+            p[f"{name}.{k}"] = v.astype(np.float32)
+    for layer, bn_name, n, nxt in (("ebm.fc1", "ebm.fc1.bn", 100, "ebm.fc2"),
+                                   ("ebm.fc2", "ebm.fc2.bn", 50, "ebm.fc3")):
+        dead = np.sort(rng.choice(n, int(round(frac * n)), replace=False))
+        tiny = lambda shape: DENORMAL * rng.uniform(-1.0, 1.0, shape)  # noqa: E731
+        keys = ("weight_f", "weight_c", "bias") if layer == "ebm.fc1" else ("weight", "bias")
+        for k in keys:
+            arr = p[f"{layer}.{k}"].astype(np.float64)
+            arr[dead] = tiny(arr[dead].shape)
+            p[f"{layer}.{k}"] = arr.astype(np.float32)
+        for k in ("gamma", "beta", "mean", "var"):
+            arr = p[f"{bn_name}.{k}"].astype(np.float64)
+            arr[dead] = np.abs(tiny(dead.size)) if k in ("gamma", "var") else tiny(dead.size)
+            p[f"{bn_name}.{k}"] = arr.astype(np.float32)
+        w = p[f"{nxt}.weight"].astype(np.float64)
+        w[:, dead] = np.abs(tiny(w[:, dead].shape))  # non-negative: the energy stays convex
+        p[f"{nxt}.weight"] = w.astype(np.float32)
 
 
 # ---------------------------------------------------------------------------
@@ -413,13 +480,52 @@ FILES = [
     ("ebm_energies.onnx", "ebm", "energies"),
 ]
 
+# The reference exports' forms (tools/refform_models.py): file, parameter set, the
+# reference file whose graph it reproduces.
+REFFORM_FILES = [
+    ("refform_mae.onnx", "regression", "mae-s2.onnx"),
+    ("refform_classifier.onnx", "classification", "classifier-512.onnx"),
+    ("refform_mdn.onnx", "mdn_refform", "mdn-5-s1.onnx"),
+    ("refform_ebm.onnx", "ebm_refform", "ebm-512-s1.onnx, ebm-normal-1-s1.onnx, ebm-spatial-0-s2.onnx"),
+]
+ALL_FILES = [f for f, _, _ in FILES] + [f for f, _, _ in REFFORM_FILES]
+
+
+def build_refform(fname: str, key: str, reference: str, p: dict) -> onnx.ModelProto:
+    import refform_models as rf
+
+    formulation = PARAM_SETS[key]["formulation"]
+    seed = PARAM_SETS[key].get("seed", SEEDS[formulation])
+    meta = {
+        "e2e_steer.formulation": "steering",
+        "e2e_steer.contract": "refform",
+        "e2e_steer.form": f"the graph of the paper authors' export {reference} (UT-ADL/vista-evaluation), "
+                          "with seeded weights",
+        "e2e_steer.trained": "false (seeded random weights)",
+        "e2e_steer.seed": str(seed),
+        "e2e_steer.units": "steering-wheel angle rad, positive = left",
+    }
+    if formulation in ("classification", "ebm"):
+        meta["e2e_steer.grid"] = f"float32(numpy.linspace({GRID_MIN}, {GRID_MAX}, {GRID_N}))"
+    kw = {"doc": NOT_TRAINED, "meta": meta, "opset": OPSET, "ir": IR_VERSION}
+    if fname == "refform_mae.onnx":
+        return rf.mae(p, **kw)
+    if fname == "refform_classifier.onnx":
+        return rf.classifier(p, grid(), **kw)
+    if fname == "refform_mdn.onnx":
+        return rf.mdn(p, N_MDN, **kw)
+    if fname == "refform_ebm.onnx":
+        return rf.ebm(p, grid(), **kw)
+    raise ValueError(fname)
+
 
 def generate(out_dir: str, log=print) -> dict:
     os.makedirs(out_dir, exist_ok=True)
     calib = calibration_set()
-    params = {f: make_params(f, calib) for f in SEEDS}
-    for fname, form, contract in FILES:
-        m = build(form, contract, params[form])
+    params = {k: make_params(calib=calib, **v) for k, v in PARAM_SETS.items()}
+    models = [(fname, build(form, contract, params[form])) for fname, form, contract in FILES]
+    models += [(fname, build_refform(fname, key, ref, params[key])) for fname, key, ref in REFFORM_FILES]
+    for fname, m in models:
         onnx.checker.check_model(m)
         with open(os.path.join(out_dir, fname), "wb") as fh:
             fh.write(m.SerializeToString(deterministic=True))
@@ -521,6 +627,74 @@ def verify(out_dir: str, params: dict) -> dict:
                 "n": len(a), "min": round(float(a.min()), 3), "max": round(float(a.max()), 3),
                 "std": round(float(a.std()), 3), "distinct": int(len(np.unique(a))),
             }
+    report["refform"] = verify_refform(out_dir, params, tests, s)
+    return report
+
+
+def denormals(path: str) -> int:
+    """How many float32 weights of the file are denormal (non-zero, below the smallest normal)."""
+    m = onnx.load(path)
+    tiny = np.finfo(np.float32).tiny
+    return int(sum(np.sum((a != 0) & (np.abs(a) < tiny)) for a in
+                   (numpy_helper.to_array(t) for t in m.graph.initializer) if a.dtype == np.float32))
+
+
+def verify_refform(out_dir: str, params: dict, tests: dict, s: dict) -> dict:
+    """The reference-form files against their plain twins and the float64 numpy reference."""
+    rng = np.random.default_rng(54321)
+    x20 = rng.uniform(0, 1, (20, 3, H, W))
+    rs = {f: session(os.path.join(out_dir, f)) for f, _, _ in REFFORM_FILES}
+    report: dict = {}
+    for f, _, _ in REFFORM_FILES:
+        path = os.path.join(out_dir, f)
+        m = onnx.load(path)
+        onnx.checker.check_model(m, full_check=True)
+        report[f] = {"bytes": os.path.getsize(path), "outputs": [o.name for o in m.graph.output],
+                     "nodes": len(m.graph.node), "denormal_weights": denormals(path)}
+
+    def first(f, xs, name):
+        return np.array([np.asarray(o[name]).ravel() for o in run(rs[f], xs)])
+
+    # mae: the regression weights, BN folded into the convs: the same angle to float rounding.
+    a, b = first("refform_mae.onnx", x20, "78")[:, 0], np.array([o["steering"].item() for o in run(s["regression.onnx"], x20)])
+    err = float(np.max(np.abs(a - b)))
+    if err > 1e-4:
+        raise SystemExit(f"FAIL: refform_mae vs regression.onnx: {err}")
+    report["refform_mae.onnx"]["max_abs_diff_vs_regression_onnx"] = err
+    # classifier: the classification weights: the same bin.
+    a, b = first("refform_classifier.onnx", x20, "81")[:, 0], np.array([o["steering"].item() for o in run(s["classification.onnx"], x20)])
+    if not np.array_equal(a, b):
+        raise SystemExit(f"FAIL: refform_classifier vs classification.onnx: {a} vs {b}")
+    # mdn: the mean of the component with the largest pi, numpy float64, tanh trunk.
+    pm = params["mdn_refform"]
+    h = fc_trunk(backbone(x20, pm), pm, "tanh")
+    pi = h @ f64(pm, "mdn.logit.weight").T + f64(pm, "mdn.logit.bias")
+    mu = h @ f64(pm, "mdn.mean.weight").T + f64(pm, "mdn.mean.bias")
+    want = mu[np.arange(len(mu)), np.argmax(pi, axis=1)]
+    got = first("refform_mdn.onnx", x20, "105")[:, 0]
+    err = float(np.max(np.abs(got - want)))
+    if err > 1e-4:
+        raise SystemExit(f"FAIL: refform_mdn vs numpy: {err}")
+    report["refform_mdn.onnx"]["max_abs_diff_vs_numpy_f64"] = err
+    # ebm: energies against numpy float64, the angle = the grid value at their argmin.
+    pe = params["ebm_refform"]
+    e_ref = ebm_energies_ref(backbone(x20, pe), pe)
+    e = first("refform_ebm.onnx", x20, "onnx::ArgMin_132")
+    err = float(np.max(np.abs(e - e_ref)) / np.max(np.abs(e_ref)))
+    if err > 1e-4:
+        raise SystemExit(f"FAIL: refform_ebm energies vs numpy rel {err}")
+    angle = first("refform_ebm.onnx", x20, "156")[:, 0]
+    if not np.array_equal(angle, grid()[np.argmin(e, axis=1)]):
+        raise SystemExit("FAIL: refform_ebm angle is not the grid value at the argmin of its energies")
+    report["refform_ebm.onnx"]["energies_rel_err_vs_numpy_f64"] = err
+    # spread of the decoded angles
+    for name, xs in tests.items():
+        for f, out in (("refform_mae.onnx", "78"), ("refform_classifier.onnx", "81"), ("refform_mdn.onnx", "105"),
+                       ("refform_ebm.onnx", "156")):
+            a = first(f, xs, out).ravel()
+            report[f].setdefault("spread", {})[name] = {
+                "min": round(float(a.min()), 3), "max": round(float(a.max()), 3),
+                "std": round(float(a.std()), 3), "distinct": int(len(np.unique(a))), "n": len(a)}
     return report
 
 
@@ -535,14 +709,14 @@ def main() -> int:
         with tempfile.TemporaryDirectory() as tmp:
             generate(tmp, log=lambda *_: None)
             bad = []
-            for f, _, _ in FILES:
+            for f in ALL_FILES:
                 a, b = os.path.join(tmp, f), os.path.join(out, f)
                 if not os.path.exists(b) or not filecmp.cmp(a, b, shallow=False):
                     bad.append(f)
             if bad:
                 print(f"DIFFERENT from regenerated: {bad}", file=sys.stderr)
                 return 1
-            print(f"OK: {len(FILES)} files in {out} are byte-identical to a fresh generation")
+            print(f"OK: {len(ALL_FILES)} files in {out} are byte-identical to a fresh generation")
             return 0
     params = generate(out)
     if not args.no_verify:

@@ -9,7 +9,8 @@ Runs onnxruntime (CPUExecutionProvider, intra_op_num_threads=1) once per
 sample and prints on stdout:
 
     {"outputs": {name: [[flattened values of sample 0], [sample 1], ...]},
-     "shapes":  {name: [dims]}}
+     "shapes":  {name: [dims]},
+     "names":   [the output names in the graph's order]}
 
 Values are printed with repr() precision (float32 round-trips exactly).
 Exit code 2 with a message on stderr on bad arguments or a size mismatch.
@@ -53,7 +54,7 @@ def main(argv: list[str]) -> int:
             v = np.asarray(v)
             shapes[k] = list(v.shape)
             outputs[k].append([float(e) for e in v.astype(np.float64).ravel()])
-    json.dump({"outputs": outputs, "shapes": shapes}, sys.stdout)
+    json.dump({"outputs": outputs, "shapes": shapes, "names": names}, sys.stdout)
     sys.stdout.write("\n")
     return 0
 
