@@ -10,7 +10,9 @@ use std::path::PathBuf;
 
 use common::*;
 use e2e_steer::config::Params;
-use e2e_steer::model::{decode, Distribution, Formulation, ModelError, ModelParams, SteeringModel};
+use e2e_steer::model::{
+    decode, Distribution, Formulation, ModelError, ModelParams, OutputRef, SteeringModel,
+};
 use e2e_steer::preprocess::Preprocessor;
 use rand::{Rng, SeedableRng};
 use tract_onnx::prelude::*;
@@ -30,7 +32,7 @@ fn model_files() -> Vec<PathBuf> {
         .filter(|p| p.extension().is_some_and(|x| x == "onnx"))
         .collect();
     v.sort();
-    assert!(v.len() >= 9, "expected the 9 model files, found {v:?}");
+    assert!(v.len() >= 13, "expected the 13 model files, found {v:?}");
     v
 }
 
@@ -41,7 +43,7 @@ fn params(name: &str) -> Params {
 /// All outputs of a model file with tract, read and optimised as the node
 /// reads and optimises it (`split`: the EBM concat head split first).
 fn tract_outputs(path: &std::path::Path, x: &[f32], split: bool) -> Vec<(String, Vec<f32>)> {
-    let model = e2e_steer::model::onnx_model_for_path(path, split)
+    let model = e2e_steer::model::onnx_model_for_path(path, &[1, 3, 68, 264], split)
         .unwrap()
         .with_input_fact(0, f32::fact([1, 3, 68, 264]).into())
         .unwrap()
@@ -76,6 +78,33 @@ fn tract_outputs(path: &std::path::Path, x: &[f32], split: bool) -> Vec<(String,
 #[derive(serde::Deserialize)]
 struct OrtOut {
     outputs: BTreeMap<String, Vec<Vec<f32>>>,
+    /// In the graph's order.
+    names: Vec<String>,
+}
+
+impl OrtOut {
+    /// The name of the output `r` selects.
+    fn name(&self, r: &OutputRef) -> String {
+        match r {
+            OutputRef::Position(i) => self.names[*i].clone(),
+            OutputRef::Name(n) if n.is_empty() => self.names[0].clone(),
+            OutputRef::Name(n) => n.clone(),
+        }
+    }
+}
+
+/// onnxruntime's outputs for the samples in `input`, `LEN` values each.
+fn ort_outputs(file: &std::path::Path, input: &std::path::Path) -> OrtOut {
+    let n = std::fs::metadata(input).unwrap().len() as usize / (4 * LEN);
+    let json = run_tool(
+        "ort_reference.py",
+        &[
+            file.to_str().unwrap(),
+            input.to_str().unwrap(),
+            &n.to_string(),
+        ],
+    );
+    serde_json::from_str(&json).unwrap()
 }
 
 #[test]
@@ -85,15 +114,7 @@ fn tract_matches_onnxruntime_on_every_model_file() {
     let input = dir.path().join("x.f32");
     write_f32(&input, &x);
     for file in model_files() {
-        let json = run_tool(
-            "ort_reference.py",
-            &[
-                file.to_str().unwrap(),
-                input.to_str().unwrap(),
-                &N.to_string(),
-            ],
-        );
-        let ort: OrtOut = serde_json::from_str(&json).unwrap();
+        let ort = ort_outputs(&file, &input);
         let mut ours = tract_outputs(&file, &x, true);
         assert_eq!(
             ours.len(),
@@ -101,7 +122,7 @@ fn tract_matches_onnxruntime_on_every_model_file() {
             "{}: output count",
             file.display()
         );
-        if file.ends_with("ebm_concat.onnx") {
+        if file.ends_with("ebm_concat.onnx") || file.ends_with("refform_ebm.onnx") {
             // Unsplit, tract's full optimiser fails on it; the node's second
             // route (without tract's ConcatThenEinsum pass) must agree too.
             let unsplit = tract_outputs(&file, &x, false);
@@ -133,34 +154,43 @@ fn tract_matches_onnxruntime_on_every_model_file() {
             assert!(worst <= 1e-4, "{}: {name}: {worst}", file.display());
         }
         // The node's decoded angle equals the decoding of onnxruntime's outputs.
-        let grid = decode::Grid {
-            min: -4.5,
-            max: 4.5,
-            n: 512,
-        };
         let stem = file
             .file_stem()
             .unwrap()
             .to_string_lossy()
             .replace('_', "-");
-        let mut model = SteeringModel::load(&params(&stem).model).unwrap();
-        for (s, sample) in x.chunks_exact(LEN).enumerate() {
-            let o = |n: &str| &ort.outputs[n][s];
-            let want = match model.formulation() {
-                Formulation::Steering => o("steering")[0],
-                Formulation::Regression => o("raw")[0],
-                Formulation::Classification => {
-                    decode::classification_angle(&grid, o("logits")).unwrap()
-                }
-                Formulation::Ebm => decode::ebm_angle(&grid, o("energies")).unwrap(),
-                Formulation::Mdn => decode::mdn_angle(o("weights"), o("means")).unwrap(),
-            };
-            let got = model.infer(sample).unwrap().angle_rad;
-            assert!(
-                (got - want).abs() <= 1e-4,
-                "{stem} sample {s}: {got} vs onnxruntime {want}"
-            );
-        }
+        check_node_angles(&params(&stem).model, &ort, &x);
+    }
+}
+
+/// `SteeringModel::infer` on every sample gives the angle onnxruntime's
+/// outputs decode to (1e-4), and the model runs optimised.
+fn check_node_angles(p: &ModelParams, ort: &OrtOut, x: &[f32]) {
+    let grid = decode::Grid {
+        min: -4.5,
+        max: 4.5,
+        n: 512,
+    };
+    let mut model = SteeringModel::load(p).unwrap();
+    assert!(model.is_optimized(), "{}: not optimised", p.path.display());
+    for (s, sample) in x.chunks_exact(LEN).enumerate() {
+        let o = |r: &OutputRef| &ort.outputs[&ort.name(r)][s];
+        let want = match model.formulation() {
+            Formulation::Steering | Formulation::Regression => o(&p.output)[0],
+            Formulation::Classification => {
+                decode::classification_angle(&grid, o(&p.output)).unwrap()
+            }
+            Formulation::Ebm => decode::ebm_angle(&grid, o(&p.output)).unwrap(),
+            Formulation::Mdn => {
+                decode::mdn_angle(o(&p.mdn_weights_output), o(&p.mdn_means_output)).unwrap()
+            }
+        };
+        let got = model.infer(sample).unwrap().angle_rad;
+        assert!(
+            (got - want).abs() <= 1e-4,
+            "{} sample {s}: {got} vs onnxruntime {want}",
+            p.path.display()
+        );
     }
 }
 
@@ -282,4 +312,154 @@ fn bad_model_files_and_contracts_are_typed_errors() {
     let nan = vec![f32::NAN; LEN];
     assert!(matches!(m.infer(&nan), Err(ModelError::NonFinite { .. })));
     assert!(m.infer(&vec![0.5; LEN]).is_ok());
+}
+
+/// The reference forms (numbered outputs, the MDN's Squeeze without axes,
+/// the EBM's candidate-fusion head) decode like their plain twins: the
+/// regression and classification forms carry the same weights (BatchNorm
+/// folded into the convs), the EBM's angle is the grid value at the argmin
+/// of its own energies. All load optimised.
+#[test]
+fn reference_forms_decode_like_their_twins() {
+    let x = inputs();
+    let frames: Vec<&[f32]> = x.chunks_exact(LEN).collect();
+    let mut pairs = 0;
+    for (form, twin, exact) in [
+        ("refform-mae", "regression", false),
+        ("refform-classifier", "classification", true),
+    ] {
+        let mut a = SteeringModel::load(&params(form).model).unwrap();
+        let mut b = SteeringModel::load(&params(twin).model).unwrap();
+        assert!(a.is_optimized(), "{form}");
+        for f in &frames {
+            let (p, q) = (a.infer(f).unwrap().angle_rad, b.infer(f).unwrap().angle_rad);
+            if exact {
+                assert_eq!(p, q, "{form} vs {twin}");
+            } else {
+                assert!((p - q).abs() <= 1e-5, "{form} vs {twin}: {p} vs {q}");
+            }
+            pairs += 1;
+        }
+    }
+    assert_eq!(pairs, 2 * N);
+    let mut mdn = SteeringModel::load(&params("refform-mdn").model).unwrap();
+    assert!(mdn.is_optimized());
+    let mut ebm = SteeringModel::load(&params("refform-ebm").model).unwrap();
+    assert!(ebm.is_optimized());
+    let grid = ebm.grid();
+    let mut distinct = std::collections::BTreeSet::new();
+    for f in &frames {
+        assert!(mdn.infer(f).unwrap().angle_rad.is_finite());
+        let p = ebm.infer(f).unwrap();
+        let Distribution::Grid { values, .. } = p.distribution else {
+            panic!("refform-ebm exposes its energies (energies_output: 1)");
+        };
+        assert_eq!(p.angle_rad, decode::ebm_angle(&grid, values).unwrap());
+        distinct.insert(p.angle_rad.to_bits());
+    }
+    assert!(distinct.len() > 3, "{} distinct angles", distinct.len());
+}
+
+/// Outputs by name or by position; a miss names the outputs that exist.
+#[test]
+fn outputs_are_chosen_by_name_or_position() {
+    let ebm = |output: OutputRef, energies: OutputRef| ModelParams {
+        output,
+        energies_output: energies,
+        ..params("refform-ebm").model
+    };
+    let x = vec![0.5f32; LEN];
+    let mut by_name = SteeringModel::load(&ebm(
+        OutputRef::name("156"),
+        OutputRef::name("onnx::ArgMin_132"),
+    ))
+    .unwrap();
+    let mut by_position =
+        SteeringModel::load(&ebm(OutputRef::Position(0), OutputRef::Position(1))).unwrap();
+    let (a, b) = (by_name.infer(&x).unwrap(), by_position.infer(&x).unwrap());
+    assert_eq!(a.angle_rad, b.angle_rad);
+    assert!(matches!(b.distribution, Distribution::Grid { .. }));
+    // The energies by position, decoded on the node's side.
+    let mut energies = SteeringModel::load(&ModelParams {
+        formulation: Formulation::Ebm,
+        ..ebm(OutputRef::Position(1), OutputRef::default())
+    })
+    .unwrap();
+    let c = energies.infer(&x).unwrap().angle_rad;
+    assert!((c - a.angle_rad).abs() <= 1e-6, "{c} vs {}", a.angle_rad);
+
+    let err = |p: ModelParams| SteeringModel::load(&p).unwrap_err().to_string();
+    let e = err(ebm(OutputRef::name("157"), OutputRef::default()));
+    assert!(
+        e.contains("`157`")
+            && e.contains("0: `156` [1, 1]")
+            && e.contains("1: `onnx::ArgMin_132` [1, 512]"),
+        "{e}"
+    );
+    let e = err(ebm(OutputRef::Position(2), OutputRef::default()));
+    assert!(e.contains("position 2") && e.contains("`156`"), "{e}");
+    // A number where a name was meant: the hint says to quote it.
+    let e = err(ModelParams {
+        output: OutputRef::Position(81),
+        ..params("refform-classifier").model
+    });
+    assert!(e.contains("quote it"), "{e}");
+    // The energies at the angle's position are no energies: left out.
+    let mut same =
+        SteeringModel::load(&ebm(OutputRef::Position(0), OutputRef::Position(0))).unwrap();
+    assert!(matches!(
+        same.infer(&x).unwrap().distribution,
+        Distribution::None
+    ));
+}
+
+/// The paper authors' own exports (not in the repository, no licence):
+/// each loads optimised through its `launch-configs/reference/*.yaml` and
+/// matches onnxruntime on every output (1e-4 of the output's scale) and in
+/// the decoded angle, on the 20 random inputs and the four sample frames.
+/// Run with the six files in a folder:
+/// `E2E_STEER_REFERENCE_MODELS=DIR cargo test --test parity_models -- --ignored`.
+#[test]
+#[ignore = "needs the reference exports: E2E_STEER_REFERENCE_MODELS=DIR (models/README.md)"]
+fn reference_exports_match_onnxruntime() {
+    let dir = PathBuf::from(
+        std::env::var_os("E2E_STEER_REFERENCE_MODELS")
+            .expect("E2E_STEER_REFERENCE_MODELS: the folder with the six reference exports"),
+    );
+    let tmp = tempfile::tempdir().unwrap();
+    let mut x = inputs();
+    let mut pre = Preprocessor::new(&params("regression").preprocess).unwrap();
+    for f in sample_frames() {
+        x.extend_from_slice(pre.process_encoded(&std::fs::read(f).unwrap()).unwrap());
+    }
+    let input = tmp.path().join("x.f32");
+    write_f32(&input, &x);
+    let n = x.len() / LEN;
+    for name in [
+        "mae-s2",
+        "classifier-512",
+        "mdn-5-s1",
+        "ebm-512-s1",
+        "ebm-normal-1-s1",
+        "ebm-spatial-0-s2",
+    ] {
+        let file = dir.join(format!("{name}.onnx"));
+        let ort = ort_outputs(&file, &input);
+        let ours = tract_outputs(&file, &x, true);
+        assert_eq!(ours.len(), ort.names.len(), "{name}: output count");
+        for (output, values) in ours {
+            let reference: Vec<f32> = ort.outputs[&output].iter().flatten().copied().collect();
+            let scale = reference.iter().fold(1f32, |m, v| m.max(v.abs()));
+            let (abs, _) = max_abs_diff(&values, &reference);
+            eprintln!(
+                "tract vs onnxruntime, {name} `{output}`: {n} inputs, max |diff| {abs:.2e}, relative {:.2e}",
+                abs / scale
+            );
+            assert!(abs / scale <= 1e-4, "{name} `{output}`: {}", abs / scale);
+        }
+        let cfg = root().join(format!("launch-configs/reference/{name}.yaml"));
+        let mut p = Params::from_file(&cfg).unwrap().model;
+        p.path = file;
+        check_node_angles(&p, &ort, &x);
+    }
 }

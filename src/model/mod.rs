@@ -11,15 +11,22 @@
 //!
 //! Angles are steering-wheel angles in radians, positive = left (REP 103).
 
+mod axes;
 pub mod decode;
 mod error;
+mod facts;
+mod load;
+mod negligible;
+mod outputs;
 mod params;
 mod prediction;
+mod proto;
 mod rewrite;
 mod runtime;
 
 pub use decode::Grid;
 pub use error::ModelError;
-pub use params::{Formulation, ModelParams};
+pub use load::{onnx, onnx_model_for_path, optimise, typed_model_for_path};
+pub use params::{Formulation, ModelParams, OutputRef};
 pub use prediction::{Distribution, GridKind, Mode, Prediction};
-pub use runtime::{onnx_model_for_path, optimise, SteeringModel};
+pub use runtime::SteeringModel;

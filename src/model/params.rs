@@ -36,6 +36,71 @@ impl Formulation {
     }
 }
 
+/// A graph output, by name or by position (0 = the first). In the
+/// parameters file a string is a name and an integer a position: the
+/// reference exports name their outputs by numbers (`"156"`), which must be
+/// quoted to be read as names.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+#[serde(untagged)]
+pub enum OutputRef {
+    Position(usize),
+    /// A name; the empty name means the first output.
+    Name(String),
+}
+
+impl OutputRef {
+    pub fn name(name: &str) -> Self {
+        Self::Name(name.into())
+    }
+
+    /// Unset: the empty name.
+    pub fn is_unset(&self) -> bool {
+        matches!(self, Self::Name(n) if n.is_empty())
+    }
+}
+
+impl Default for OutputRef {
+    fn default() -> Self {
+        Self::Name(String::new())
+    }
+}
+
+impl std::fmt::Display for OutputRef {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Position(i) => write!(f, "position {i}"),
+            Self::Name(n) if n.is_empty() => write!(f, "the first output"),
+            Self::Name(n) => write!(f, "`{n}`"),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for OutputRef {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = OutputRef;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("an output name (a string) or position (an integer from 0)")
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<OutputRef, E> {
+                usize::try_from(v)
+                    .map(OutputRef::Position)
+                    .map_err(|_| E::custom(format!("output position {v} is too large")))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<OutputRef, E> {
+                u64::try_from(v)
+                    .map_err(|_| E::custom(format!("output position {v} is negative")))
+                    .and_then(|v| self.visit_u64(v))
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<OutputRef, E> {
+                Ok(OutputRef::Name(v.into()))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
 /// Which file, which formulation and the contract to validate it against.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -47,20 +112,20 @@ pub struct ModelParams {
     pub input_name: String,
     pub input_width: usize,
     pub input_height: usize,
-    /// Name of the output to decode; empty = the graph's first output.
-    pub output: String,
+    /// The output to decode, by name or position; unset = the first output.
+    pub output: OutputRef,
     /// `steering` only: an optional extra output with energies `[1, grid_n]`,
     /// exposed for diagnostics when the graph has it.
-    pub energies_output: String,
+    pub energies_output: OutputRef,
     /// Classification bin centres / EBM candidates: `linspace(grid_min, grid_max, grid_n)` rad.
     pub grid_min: f64,
     pub grid_max: f64,
     pub grid_n: usize,
-    /// MDN: number of Gaussians and the three output names.
+    /// MDN: number of Gaussians and the three outputs.
     pub mdn_components: usize,
-    pub mdn_weights_output: String,
-    pub mdn_means_output: String,
-    pub mdn_sigmas_output: String,
+    pub mdn_weights_output: OutputRef,
+    pub mdn_means_output: OutputRef,
+    pub mdn_sigmas_output: OutputRef,
     /// Split an EBM concat head (`rewrite.rs`) and run tract's optimiser
     /// (`model::optimise`: without its ConcatThenEinsum pass if the full one
     /// fails, the unoptimised graph if that fails too). `false`: the graph
@@ -76,15 +141,15 @@ impl Default for ModelParams {
             input_name: "x".into(),
             input_width: 264,
             input_height: 68,
-            output: String::new(),
-            energies_output: "energies".into(),
+            output: OutputRef::default(),
+            energies_output: OutputRef::name("energies"),
             grid_min: -4.5,
             grid_max: 4.5,
             grid_n: 512,
             mdn_components: 5,
-            mdn_weights_output: "weights".into(),
-            mdn_means_output: "means".into(),
-            mdn_sigmas_output: "sigmas".into(),
+            mdn_weights_output: OutputRef::name("weights"),
+            mdn_means_output: OutputRef::name("means"),
+            mdn_sigmas_output: OutputRef::name("sigmas"),
             optimize: true,
         }
     }
@@ -141,7 +206,7 @@ impl ModelParams {
                 ("mdn_means_output", &self.mdn_means_output),
                 ("mdn_sigmas_output", &self.mdn_sigmas_output),
             ] {
-                if v.is_empty() {
+                if v.is_unset() {
                     return bad(key, "is empty".into());
                 }
             }
@@ -182,5 +247,29 @@ mod tests {
             ..ok
         };
         assert_eq!(m.validate().unwrap_err().key, "model.mdn_components");
+    }
+
+    #[test]
+    fn outputs_are_names_or_positions() {
+        #[derive(Deserialize)]
+        struct T {
+            o: OutputRef,
+        }
+        let o = |yaml: &str| serde_yaml_ng::from_str::<T>(yaml).map(|t| t.o);
+        assert_eq!(o("o: 1").unwrap(), OutputRef::Position(1));
+        assert_eq!(o("o: '156'").unwrap(), OutputRef::name("156"));
+        assert_eq!(
+            o("o: onnx::ArgMin_132").unwrap(),
+            OutputRef::name("onnx::ArgMin_132")
+        );
+        assert_eq!(o("o: ''").unwrap(), OutputRef::default());
+        let e = o("o: -1").unwrap_err().to_string();
+        assert!(e.contains("negative"), "{e}");
+        assert!(o("o: 1.5").is_err());
+        // Written back as read.
+        let y = serde_yaml_ng::to_string(&OutputRef::Position(0)).unwrap();
+        assert_eq!(y.trim(), "0");
+        let y = serde_yaml_ng::to_string(&OutputRef::name("156")).unwrap();
+        assert_eq!(y.trim(), "'156'");
     }
 }

@@ -1,0 +1,15 @@
+# e2e-steer infer --params launch-configs/reference/ebm-spatial-0-s2.yaml tests/data/frames/*.jpg
+# The paper authors' export ebm-spatial-0-s2.onnx: EBM, 512 candidates (soft targets, as we read the name); the argmin in the graph.
+# Outputs: `156` [1,1] (the angle) and `onnx::ArgMin_132` [1,512] (the energies).
+# The node splits its candidate-fusion head at load (src/model/rewrite.rs).
+# Not in the repository (no licence): put it in models/reference/ first
+# (scripts/fetch-reference-models.sh, models/README.md).
+e2e_steer:
+  ros__parameters:
+    preprocess:
+      jpeg_decoder: turbojpeg_crop
+    model:
+      path: ../../models/reference/ebm-spatial-0-s2.onnx
+      formulation: steering
+      output: '156'
+      energies_output: onnx::ArgMin_132
