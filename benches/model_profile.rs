@@ -5,7 +5,11 @@
 //! around its eval; onnxruntime: its own profiler, `tools/ort_bench.py`).
 //!
 //! Run: `E2E_STEER_PYTHON=.venv/bin/python cargo bench --bench model_profile
-//! [-- [--profile] [--denormal-as-zero] [--tract-only] [FILE.onnx ...]]`. Without files: every
+//! [-- [--profile] [--denormal-as-zero] [--tract-only] [--no-rewrites]
+//! [--before-after] [FILE.onnx ...]]`. `--no-rewrites` loads without the
+//! node's load-time rewrites (tract's optimiser alone: the "before" of
+//! `docs/performance.md`); `--before-after` times both plans in the same
+//! interleaved blocks. Without files: every
 //! `models/*.onnx`, plus the six reference exports when
 //! `E2E_STEER_REFERENCE_MODELS` names the folder that holds them
 //! (`models/README.md`). `PROFILE_ITERS` (default 200) runs per block,
@@ -19,7 +23,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Instant;
 
-use e2e_steer::model::{typed_model_for_path, ModelParams};
+use e2e_steer::model::{onnx_model_for_path, optimise, typed_model_for_path, ModelParams};
 use e2e_steer::preprocess::{PreprocessParams, Preprocessor};
 use tract_onnx::prelude::*;
 
@@ -92,12 +96,23 @@ impl Ort {
 }
 
 /// The optimised plan as the node builds it, and whether it is optimised.
-fn plan(path: &Path) -> (Arc<TypedRunnableModel>, bool) {
-    let params = ModelParams {
-        path: path.to_owned(),
-        ..ModelParams::default()
+/// `rewrites: false`: without the load-time rewrites (tract's optimiser
+/// alone, as the node loaded models before them).
+fn plan(path: &Path, rewrites: bool) -> (Arc<TypedRunnableModel>, bool) {
+    let (typed, optimised) = if rewrites {
+        let params = ModelParams {
+            path: path.to_owned(),
+            ..ModelParams::default()
+        };
+        typed_model_for_path(&params).expect("model")
+    } else {
+        let shape = [1, 3, 68, 264];
+        let typed = onnx_model_for_path(path, &shape, false)
+            .and_then(|m| m.with_input_fact(0, f32::fact(shape).into()))
+            .and_then(|m| m.into_typed())
+            .expect("model");
+        optimise(typed, true, path)
     };
-    let (typed, optimised) = typed_model_for_path(&params).expect("model");
     (typed.into_runnable().expect("plan"), optimised)
 }
 
@@ -162,6 +177,8 @@ fn main() {
     let profile = args.iter().any(|a| a == "--profile");
     let daz = args.iter().any(|a| a == "--denormal-as-zero");
     let with_ort = !args.iter().any(|a| a == "--tract-only");
+    let rewrites = !args.iter().any(|a| a == "--no-rewrites");
+    let before_after = args.iter().any(|a| a == "--before-after");
     let mut files: Vec<PathBuf> = args
         .iter()
         .filter(|a| !a.starts_with("--"))
@@ -198,58 +215,84 @@ fn main() {
             .unwrap_or_default()
             .to_string_lossy()
             .to_string();
-        let (plan, optimised) = plan(file);
-        let mut state = TypedSimpleState::new(&plan).expect("state");
-        let (mut tract_us, mut ort_us) = (Vec::new(), Vec::new());
+        // The plans to time: without and with the rewrites, or one of them.
+        let variants: Vec<bool> = if before_after {
+            vec![false, true]
+        } else {
+            vec![rewrites]
+        };
+        let mut runs: Vec<(bool, bool, TypedSimpleState, Vec<f64>)> = variants
+            .iter()
+            .map(|&rw| {
+                let (plan, optimised) = plan(file, rw);
+                (
+                    rw,
+                    optimised,
+                    TypedSimpleState::new(&plan).expect("state"),
+                    Vec::new(),
+                )
+            })
+            .collect();
+        let mut ort_us = Vec::new();
         for _ in 0..blocks {
-            tract_us.extend(time_tract(&mut state, &x, iters));
+            for (_, _, state, us) in runs.iter_mut() {
+                us.extend(time_tract(state, &x, iters));
+            }
             if let Some(ort) = ort.as_mut() {
                 ort_us.extend(ort.run(file, &input, iters, false, daz).wall_us);
             }
         }
-        let t = median(&mut tract_us) / 1e3;
         let o = if with_ort {
             median(&mut ort_us) / 1e3
         } else {
             f64::NAN
         };
-        println!(
-            "{}",
-            serde_json::json!({
-                "bench": "tract_vs_onnxruntime", "model": name, "optimised": optimised,
-                "runs_each": tract_us.len(), "blocks": blocks,
-                "ort_denormal_as_zero": daz,
-                "tract_p50_ms": t, "ort_p50_ms": o, "ratio_tract_over_ort": t / o,
-            })
-        );
-        if profile {
-            let nodes = profile_tract(&mut state, &x, iters);
+        for (rw, optimised, _, us) in runs.iter_mut() {
+            let t = median(us) / 1e3;
+            println!(
+                "{}",
+                serde_json::json!({
+                    "bench": "tract_vs_onnxruntime", "model": name, "optimised": optimised,
+                    "load_time_rewrites": rw,
+                    "runs_each": us.len(), "blocks": blocks,
+                    "ort_denormal_as_zero": daz,
+                    "tract_p50_ms": t, "ort_p50_ms": o, "ratio_tract_over_ort": t / o,
+                })
+            );
+        }
+        if !profile {
+            continue;
+        }
+        for (rw, _, state, _) in runs.iter_mut() {
+            let nodes = profile_tract(state, &x, iters);
             let total: f64 = nodes.iter().map(|n| n.2).sum();
             for (n, op, us) in nodes.iter().filter(|n| n.2 >= 1.0) {
                 println!(
                     "{}",
-                    serde_json::json!({"bench": "tract_node", "model": name, "node": n, "op": op, "us": us})
+                    serde_json::json!({"bench": "tract_node", "model": name,
+                        "load_time_rewrites": rw, "node": n, "op": op, "us": us})
                 );
             }
             println!(
                 "{}",
-                serde_json::json!({"bench": "tract_nodes_total", "model": name, "us": total})
-            );
-            let Some(ort) = ort.as_mut() else {
-                continue;
-            };
-            let reply = ort.run(file, &input, iters, true, daz);
-            let total: f64 = reply.ops.iter().map(|o| o.2).sum();
-            for (n, op, us) in reply.ops.iter().filter(|o| o.2 >= 1.0) {
-                println!(
-                    "{}",
-                    serde_json::json!({"bench": "ort_node", "model": name, "node": n, "op": op, "us": us})
-                );
-            }
-            println!(
-                "{}",
-                serde_json::json!({"bench": "ort_nodes_total", "model": name, "us": total})
+                serde_json::json!({"bench": "tract_nodes_total", "model": name,
+                    "load_time_rewrites": rw, "us": total})
             );
         }
+        let Some(ort) = ort.as_mut() else {
+            continue;
+        };
+        let reply = ort.run(file, &input, iters, true, daz);
+        let total: f64 = reply.ops.iter().map(|o| o.2).sum();
+        for (n, op, us) in reply.ops.iter().filter(|o| o.2 >= 1.0) {
+            println!(
+                "{}",
+                serde_json::json!({"bench": "ort_node", "model": name, "node": n, "op": op, "us": us})
+            );
+        }
+        println!(
+            "{}",
+            serde_json::json!({"bench": "ort_nodes_total", "model": name, "us": total})
+        );
     }
 }

@@ -6,11 +6,13 @@
 
 use std::collections::HashMap;
 
-use tract_onnx::pb::ModelProto;
+use tract_onnx::pb::{GraphProto, ModelProto};
 use tract_onnx::prelude::*;
 use tract_onnx::tract_hir::infer::Factoid;
 use tract_onnx::tract_hir::internal::DimLike;
 use tract_onnx::Onnx;
+
+use super::proto::{attr_f, attr_i, uses};
 
 #[derive(Debug, Default)]
 pub struct Facts {
@@ -74,4 +76,47 @@ impl Facts {
     pub fn is_const(&self, name: &str) -> bool {
         self.values.contains_key(name)
     }
+}
+
+/// A BatchNormalization (inference form) that is the only reader of `x`
+/// (`[n, h, ...]`, normalised over axis 1), as the per-channel affine map
+/// `s * x + t`: its index, `s` and `t`.
+pub fn batch_norm_after(
+    g: &GraphProto,
+    facts: &Facts,
+    x: &str,
+    h: usize,
+) -> Option<(usize, Vec<f64>, Vec<f64>)> {
+    if uses(g, x) != 1 {
+        return None;
+    }
+    let i = g
+        .node
+        .iter()
+        .position(|n| n.input.first().is_some_and(|i| i == x))?;
+    let n = &g.node[i];
+    let plain = n.op_type == "BatchNormalization"
+        && n.domain.is_empty()
+        && n.input.len() == 5
+        && attr_i(n, "training_mode", 0) == 0
+        && n.output
+            .iter()
+            .skip(1)
+            .all(|o| o.is_empty() || uses(g, o) == 0);
+    if !plain {
+        return None;
+    }
+    let param = |k: usize| {
+        let v = facts.f32s(&n.input[k])?;
+        (v.len() == h).then_some(v)
+    };
+    let (scale, shift, mean, var) = (param(1)?, param(2)?, param(3)?, param(4)?);
+    let eps = attr_f(n, "epsilon", 1e-5) as f64;
+    let s: Vec<f64> = (0..h)
+        .map(|j| scale[j] as f64 / (var[j] as f64 + eps).sqrt())
+        .collect();
+    let t: Vec<f64> = (0..h)
+        .map(|j| shift[j] as f64 - mean[j] as f64 * s[j])
+        .collect();
+    Some((i, s, t))
 }

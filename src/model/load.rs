@@ -4,9 +4,10 @@
 //! 1. tract-onnx's parser, with Squeeze / Unsqueeze without `axes`
 //!    resolved from inferred shapes (`axes.rs`);
 //! 2. with `model.optimize`, the load-time rewrites of the protobuf, exact
-//!    to float32 rounding: negligible weights flushed to zero (`negligible.rs`)
-//!    and the EBM concat head split (`rewrite.rs`), matched on what tract's
-//!    analysis of the file inferred (`facts.rs`);
+//!    to float32 rounding: negligible weights flushed to zero
+//!    (`negligible.rs`), the EBM concat head split (`rewrite.rs`) and
+//!    few-channel convolutions split into kernel-row bands (`conv_bands.rs`),
+//!    matched on what tract's analysis of the file inferred (`facts.rs`);
 //! 3. the single input checked and fixed to f32 `[1, 3, H, W]`, the graph
 //!    typed, then optimised by tract (`optimise`, with its fallbacks).
 //!
@@ -20,7 +21,7 @@ use tract_onnx::tract_core::optim::Optimizer;
 use tract_onnx::Onnx;
 
 use super::facts::Facts;
-use super::{axes, negligible, rewrite, ModelError, ModelParams};
+use super::{axes, conv_bands, negligible, proto, rewrite, ModelError, ModelParams};
 
 /// tract-onnx as the node configures it.
 pub fn onnx() -> Onnx {
@@ -30,8 +31,7 @@ pub fn onnx() -> Onnx {
 }
 
 /// Reads an ONNX file as `SteeringModel::load` does. With `rewrite`, the
-/// negligible weights are flushed and the EBM concat heads split first
-/// (logged). `input_shape` is the shape
+/// load-time rewrites run first (logged). `input_shape` is the shape
 /// the analysis behind the rewrites gives the single input.
 pub fn onnx_model_for_path(
     path: &Path,
@@ -42,21 +42,27 @@ pub fn onnx_model_for_path(
     let mut proto = onnx.proto_model_for_path(path)?;
     let dir = path.parent().and_then(Path::to_str);
     if rewrite {
-        let flushed = proto.graph.as_mut().map_or(0, negligible::flush_negligible);
-        if flushed > 0 {
+        let done = rewrites(&onnx, &mut proto, dir, input_shape);
+        if done.flushed > 0 {
             tracing::info!(
                 model = %path.display(),
-                weights = flushed,
+                weights = done.flushed,
                 "negligible float32 weights (denormal, or below 2^-64 of their tensor's largest) \
                  flushed to zero (same outputs, no slow denormal arithmetic)"
             );
         }
-        let heads = split_heads(&onnx, &mut proto, dir, input_shape);
-        if heads > 0 {
+        if done.heads > 0 {
             tracing::info!(
                 model = %path.display(),
-                heads,
+                heads = done.heads,
                 "EBM concat head split into features and candidates (same energies, less work)"
+            );
+        }
+        if done.conv_bands > 0 {
+            tracing::info!(
+                model = %path.display(),
+                convs = done.conv_bands,
+                "convolution split into kernel-row bands for tract's direct convolution"
             );
         }
     }
@@ -70,31 +76,46 @@ pub fn onnx_model_for_path(
     Ok(parsed.model)
 }
 
-fn split_heads(
+/// What the load-time rewrites did.
+#[derive(Debug, Default)]
+struct Rewrites {
+    flushed: usize,
+    heads: usize,
+    conv_bands: usize,
+}
+
+fn rewrites(
     onnx: &Onnx,
     proto: &mut tract_onnx::pb::ModelProto,
     dir: Option<&str>,
     input_shape: &[usize],
-) -> usize {
-    let candidate = proto
+) -> Rewrites {
+    let mut done = Rewrites {
+        flushed: proto.graph.as_mut().map_or(0, negligible::flush_negligible),
+        ..Rewrites::default()
+    };
+    let worth_facts = proto
         .graph
         .as_ref()
-        .is_some_and(rewrite::may_have_concat_heads);
-    if !candidate {
-        return 0;
+        .is_some_and(|g| rewrite::may_have_concat_heads(g) || conv_bands::may_have_bands(g));
+    if !worth_facts {
+        return done;
     }
+    // One analysis for both: the head split renames nothing a band reads.
     let facts = match Facts::of(onnx, proto, dir, input_shape) {
         Ok(f) => f,
         Err(e) => {
             // The parse proper reports it.
             tracing::debug!(reason = %format!("{e:#}"), "no analysis for the rewrites");
-            return 0;
+            return done;
         }
     };
-    proto
-        .graph
-        .as_mut()
-        .map_or(0, |g| rewrite::split_concat_gemms(g, &facts))
+    let opset = proto::opset(proto);
+    if let Some(g) = proto.graph.as_mut() {
+        done.heads = rewrite::split_concat_gemms(g, &facts);
+        done.conv_bands = conv_bands::split_conv_bands(g, &facts, opset);
+    }
+    done
 }
 
 /// The typed graph of `params.path` with its input fixed, before tract's

@@ -12,6 +12,7 @@
 //! Angles are steering-wheel angles in radians, positive = left (REP 103).
 
 mod axes;
+mod conv_bands;
 pub mod decode;
 mod error;
 mod facts;

@@ -66,6 +66,15 @@ pub fn i64_tensor(name: String, values: &[i64]) -> TensorProto {
     }
 }
 
+/// The version of the default ONNX operator set the model imports.
+pub fn opset(model: &pb::ModelProto) -> i64 {
+    model
+        .opset_import
+        .iter()
+        .find(|o| o.domain.is_empty() || o.domain == "ai.onnx")
+        .map_or(0, |o| o.version)
+}
+
 /// Removes the nodes none of whose outputs is read any more (by a node or
 /// as a graph output), repeatedly, then the initializers nothing reads.
 /// Returns how many nodes went.

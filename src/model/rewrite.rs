@@ -40,6 +40,7 @@
 
 use tract_onnx::pb::{self, GraphProto, NodeProto, TensorProto};
 
+use super::facts::batch_norm_after;
 use super::facts::Facts;
 use super::proto::{attr_f, attr_i, f32_tensor, i64_tensor, int_attr, producer, prune_dead, uses};
 
@@ -83,49 +84,6 @@ struct Plan {
     /// The candidates' term `(candidates . W_c)^T`, `[h, rows]`.
     candidates_t: TensorProto,
     h: usize,
-}
-
-/// A BatchNormalization (inference form) that is the only reader of
-/// `x` ([rows, h]), as a per-column affine map `s * x + t`: its index,
-/// `s` and `t`.
-fn batch_norm_after(
-    g: &GraphProto,
-    facts: &Facts,
-    x: &str,
-    h: usize,
-) -> Option<(usize, Vec<f64>, Vec<f64>)> {
-    if uses(g, x) != 1 {
-        return None;
-    }
-    let i = g
-        .node
-        .iter()
-        .position(|n| n.input.first().is_some_and(|i| i == x))?;
-    let n = &g.node[i];
-    let plain = n.op_type == "BatchNormalization"
-        && n.domain.is_empty()
-        && n.input.len() == 5
-        && attr_i(n, "training_mode", 0) == 0
-        && n.output
-            .iter()
-            .skip(1)
-            .all(|o| o.is_empty() || uses(g, o) == 0);
-    if !plain {
-        return None;
-    }
-    let param = |k: usize| {
-        let v = facts.f32s(&n.input[k])?;
-        (v.len() == h).then_some(v)
-    };
-    let (scale, shift, mean, var) = (param(1)?, param(2)?, param(3)?, param(4)?);
-    let eps = attr_f(n, "epsilon", 1e-5) as f64;
-    let s: Vec<f64> = (0..h)
-        .map(|j| scale[j] as f64 / (var[j] as f64 + eps).sqrt())
-        .collect();
-    let t: Vec<f64> = (0..h)
-        .map(|j| shift[j] as f64 - mean[j] as f64 * s[j])
-        .collect();
-    Some((i, s, t))
 }
 
 const RESHAPES: [&str; 4] = ["Reshape", "Flatten", "Squeeze", "Unsqueeze"];
