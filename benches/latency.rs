@@ -8,6 +8,8 @@
 //! between camera frames (the idle penalty, docs/performance.md).
 //! Prints one JSON object per line: wall-time p50/p99 and process-CPU-time
 //! p50/p99 (`cpu_*`, insensitive to other processes on a shared machine).
+//! With `E2E_STEER_REFERENCE_MODELS=DIR` the six reference exports
+//! (`launch-configs/reference/*.yaml`) run too.
 
 mod common;
 
@@ -16,7 +18,6 @@ use std::time::Instant;
 
 use e2e_steer::camera::restart::with_restart_rows;
 use e2e_steer::camera::JpegDecoderKind;
-use e2e_steer::config::Params;
 use e2e_steer::model::SteeringModel;
 use e2e_steer::preprocess::{PreprocessParams, Preprocessor};
 
@@ -112,8 +113,12 @@ fn main() {
         summary(&label, "jpeg_to_tensor", us, cpu);
     }
 
-    for (name, f) in common::infer_configs(&root) {
-        let params = Params::from_file(&f).expect("params");
+    let names = common::infer_configs(&root)
+        .into_iter()
+        .map(|(n, _)| n)
+        .chain(common::reference_configs(&root));
+    for name in names {
+        let params = common::model_params(&root, &name);
         let mut pre = Preprocessor::new(&params.preprocess).expect("preprocessor");
         let mut model = SteeringModel::load(&params.model).expect("model");
         let (mut total, mut infer) = (Vec::with_capacity(iters), Vec::with_capacity(iters));

@@ -16,7 +16,9 @@
 //! Options, as env or after `--`:
 //!   NODE_BENCH_SECS / --secs N          run time, default 60
 //!   NODE_BENCH_MODEL / --model NAME     launch-configs/infer-NAME.yaml, default ebm;
-//!                                       a comma list runs each in turn; `all` = every infer-*.yaml
+//!                                       a comma list runs each in turn; `all` = every infer-*.yaml;
+//!                                       `reference/NAME` = launch-configs/reference/NAME.yaml with
+//!                                       the model from E2E_STEER_REFERENCE_MODELS; `reference` = all six
 //!   NODE_BENCH_CAMERA_HZ / --camera-hz  camera rate, default 30
 //!   NODE_BENCH_INFER_HZ / --infer-hz    node.inference_rate_hz, default 30 (every frame)
 //!   NODE_BENCH_RESTART_ROWS / --restart-rows N
@@ -43,7 +45,6 @@ use e2e_steer::can::endpoints::SimInput;
 use e2e_steer::can::{
     BusEvent, BusStatsSnapshot, CanBus, CanFrame, InProcHub, SendError, TimedFrame,
 };
-use e2e_steer::config::Params;
 use e2e_steer::live::camera::SharedSlot;
 use e2e_steer::live::inference;
 use e2e_steer::metrics::LatencyHistogram;
@@ -234,6 +235,8 @@ fn opts(root: &Path) -> Opts {
             .into_iter()
             .map(|(n, _)| n)
             .collect()
+    } else if model == "reference" {
+        common::reference_configs(root)
     } else {
         model.split(',').map(str::to_string).collect()
     };
@@ -262,8 +265,7 @@ fn stage_json(h: &LatencyHistogram) -> serde_json::Value {
 }
 
 fn run_one(root: &Path, name: &str, o: &Opts) -> serde_json::Value {
-    let mut params = Params::from_file(&root.join(format!("launch-configs/infer-{name}.yaml")))
-        .expect("params file");
+    let mut params = common::model_params(root, name);
     params.node.inference_rate_hz = o.infer_hz;
     params.node.validate().expect("node params");
     if let Some(n) = o.jpeg_threads {

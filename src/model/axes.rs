@@ -169,7 +169,10 @@ mod tests {
     fn a_squeeze_without_axes_removes_the_inferred_ones() {
         let path = models("refform_mdn.onnx");
         let stock = tract_onnx::onnx().model_for_path(&path);
-        let e = format!("{:#}", stock.err().expect("tract-onnx alone fails"));
+        let Err(e) = stock else {
+            panic!("tract-onnx alone parses a Squeeze without axes: the workaround can go");
+        };
+        let e = format!("{e:#}");
         assert!(e.contains("axes"), "{e}");
         let typed = onnx()
             .model_for_path(&path)
