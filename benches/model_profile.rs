@@ -221,21 +221,19 @@ fn main() {
         } else {
             vec![rewrites]
         };
-        let mut runs: Vec<(bool, bool, TypedSimpleState, Vec<f64>)> = variants
+        let mut runs: Vec<(bool, bool, f64, TypedSimpleState, Vec<f64>)> = variants
             .iter()
             .map(|&rw| {
+                let t = Instant::now();
                 let (plan, optimised) = plan(file, rw);
-                (
-                    rw,
-                    optimised,
-                    TypedSimpleState::new(&plan).expect("state"),
-                    Vec::new(),
-                )
+                let load_ms = t.elapsed().as_secs_f64() * 1e3;
+                let state = TypedSimpleState::new(&plan).expect("state");
+                (rw, optimised, load_ms, state, Vec::new())
             })
             .collect();
         let mut ort_us = Vec::new();
         for _ in 0..blocks {
-            for (_, _, state, us) in runs.iter_mut() {
+            for (_, _, _, state, us) in runs.iter_mut() {
                 us.extend(time_tract(state, &x, iters));
             }
             if let Some(ort) = ort.as_mut() {
@@ -247,13 +245,13 @@ fn main() {
         } else {
             f64::NAN
         };
-        for (rw, optimised, _, us) in runs.iter_mut() {
+        for (rw, optimised, load_ms, _, us) in runs.iter_mut() {
             let t = median(us) / 1e3;
             println!(
                 "{}",
                 serde_json::json!({
                     "bench": "tract_vs_onnxruntime", "model": name, "optimised": optimised,
-                    "load_time_rewrites": rw,
+                    "load_time_rewrites": rw, "load_ms": load_ms,
                     "runs_each": us.len(), "blocks": blocks,
                     "ort_denormal_as_zero": daz,
                     "tract_p50_ms": t, "ort_p50_ms": o, "ratio_tract_over_ort": t / o,
@@ -263,7 +261,7 @@ fn main() {
         if !profile {
             continue;
         }
-        for (rw, _, state, _) in runs.iter_mut() {
+        for (rw, _, _, state, _) in runs.iter_mut() {
             let nodes = profile_tract(state, &x, iters);
             let total: f64 = nodes.iter().map(|n| n.2).sum();
             for (n, op, us) in nodes.iter().filter(|n| n.2 >= 1.0) {

@@ -138,7 +138,7 @@ fn plan_for(g: &GraphProto, facts: &Facts, i: usize, n: &NodeProto) -> Option<Pl
         usize::try_from(stride_w).ok()?,
     );
     let wide = w >= MIN_ROW && out_w >= MIN_ROW && stride_w <= MAX_W_STRIDE;
-    if c_in != c || !wide || o % 4 != 0 || h < kh || stride_h == 0 {
+    if c_in != c || !wide || o % 4 != 0 || h < kh || stride_h == 0 || out_h == 0 {
         return None;
     }
     let bias = match n.input.get(2) {

@@ -42,7 +42,26 @@ pub fn onnx_model_for_path(
     let mut proto = onnx.proto_model_for_path(path)?;
     let dir = path.parent().and_then(Path::to_str);
     if rewrite {
-        let done = rewrites(&onnx, &mut proto, dir, input_shape);
+        // A rewrite that panics (a defect) must not stop the node: it then
+        // loads the graph as in the file.
+        let mut rewritten = proto.clone();
+        let attempt = catch_unwind(AssertUnwindSafe(|| {
+            rewrites(&onnx, &mut rewritten, dir, input_shape)
+        }));
+        let done = match attempt {
+            Ok(done) => {
+                proto = rewritten;
+                done
+            }
+            Err(panic) => {
+                tracing::warn!(
+                    model = %path.display(),
+                    reason = %panic_message(panic),
+                    "load-time rewrites failed; loading the graph as in the file"
+                );
+                Rewrites::default()
+            }
+        };
         if done.flushed > 0 {
             tracing::info!(
                 model = %path.display(),
