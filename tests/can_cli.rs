@@ -24,12 +24,12 @@ fn session_log() -> String {
         ctl.set_steering_setpoint(0.1, t);
         while let Some(f) = ctl.poll_transmit(t) {
             sim.handle_frame(&f, t);
-            out.push_str(&format_line(t, "can0", &f));
+            out.push_str(&format_line(t, "can0", &f).unwrap());
             out.push('\n');
         }
         while let Some(f) = sim.poll_transmit(t) {
             ctl.handle_frame(&f, t);
-            out.push_str(&format_line(t, "can0", &f));
+            out.push_str(&format_line(t, "can0", &f).unwrap());
             out.push('\n');
         }
         t += 500_000;
@@ -165,7 +165,10 @@ fn decode_prints_the_golden_vector_and_counts_bad_lines() {
         stderr.contains("3 frames: 1 PACMod decoded, 1 malformed PACMod, 1 other, 1 bad lines"),
         "{stderr}"
     );
-    assert!(stderr.contains(":2: expected 3 fields"), "{stderr}");
+    assert!(
+        stderr.contains(":2: Invalid timestamp (expected `(seconds.micros) iface ID#DATA`"),
+        "{stderr}"
+    );
 
     let out = bin()
         .args(["can", "decode", "--all", "--file"])

@@ -11,8 +11,8 @@ use anyhow::{bail, Context};
 use clap::{Args, Subcommand};
 use e2e_steer::can::candump::{format_line, CandumpReader, LogKind};
 use e2e_steer::can::clock::{monotonic_ns, realtime_ns};
-use e2e_steer::can::traffic::{DbcVerdict, TrafficSurvey};
 use e2e_steer::can::{BusEvent, CanBus, CanFrame, SocketCanBus, SocketCanConfig};
+use e2e_steer::pacmod::traffic::{DbcVerdict, TrafficSurvey};
 use e2e_steer::pacmod::{Codec, DbcVersion, MessageKind};
 use std::io::{BufRead, BufReader, Write};
 use std::path::PathBuf;
@@ -126,7 +126,8 @@ struct Printer {
 impl Printer {
     fn frame(&mut self, t_wall_ns: u64, iface: &str, f: &CanFrame) -> anyhow::Result<()> {
         self.frames += 1;
-        let line = format_line(t_wall_ns, iface, f);
+        let line = format_line(t_wall_ns, iface, f)
+            .unwrap_or_else(|| format!("({t_wall_ns} ns) {iface} id {:#x} out of range", f.id));
         match self.codec.decode(f) {
             Ok(m) => {
                 self.decoded += 1;
