@@ -9,8 +9,12 @@ depends on the input and spreads over roughly +-1.5 rad; the angles mean
 nothing for driving. Only the contracts (names, shapes, units, grids,
 decoding) and the numerics are real.
 
+Four of the files (refform_*.onnx, tools/refform_models.py) take the graph
+form of the paper authors' exports (UT-ADL/vista-evaluation), node for node,
+with these seeded weights (models/README.md, "The reference exports").
+
 Usage:
-    tools/export_models.py [--out models]      # write the 9 .onnx files + verify
+    tools/export_models.py [--out models]      # write the 13 .onnx files + verify
     tools/export_models.py --check             # regenerate into a temp dir and
                                                # compare bytes with models/ (exit 1
                                                # on any difference)

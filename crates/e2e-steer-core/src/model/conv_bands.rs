@@ -10,10 +10,11 @@
 //! builds the im2col matrix lazily, one scalar load per element, which costs
 //! more than the products when the layer has few output channels. PilotNet's
 //! first layer (3 channels, 5x5, stride 2, 264 -> 130 wide) takes 75
-//! inputs: tract ran it in 460 us, against 170 us for onnxruntime. As
+//! inputs: tract ran it in 400-500 us, against 170 us for onnxruntime. As
 //! kernel rows 0..3 and 3..5, each band a convolution of the input rows it
-//! reads (45 and 30 inputs per point), tract runs it in about 250 us plus
-//! 24 us for the Add (`docs/performance.md`).
+//! reads (45 and 30 inputs per point), tract runs the layer in 266-302 us:
+//! about 230 us for the two bands, 15 us for the two row Slices, 24 us for
+//! the Add and the LeakyRelu (`docs/performance.md`, section 7).
 //!
 //! `Conv(x, W, b)` becomes `Conv(Slice_rows(x), W_band0, b) + Conv(...)`:
 //! the same sum over the kernel in another order, exact to float rounding.

@@ -2,7 +2,9 @@
 //! by name: the concrete shape and, where the analysis folded it, the
 //! constant value. The load-time rewrites match on these instead of on the
 //! ops that computed them (an exporter may compute a shape or a constant
-//! column through Shape / ConstantOfShape / Where / Tile ... nodes).
+//! column through Shape / ConstantOfShape / Where / Tile ... nodes). Also
+//! the one matcher both rewrites share: a BatchNormalization as an affine
+//! map.
 
 use std::collections::HashMap;
 

@@ -73,7 +73,7 @@ struct Plan {
     gemm: usize,
     /// The BatchNormalization folded in, if the Gemm feeds one.
     bn: Option<usize>,
-    /// The value the new MatMul writes: the Gemm's output, or the BN's.
+    /// The value the new nodes write: the Gemm's output, or the BN's.
     out: String,
     /// The features row and its shape, if it is not `[1, k_f]` already.
     features: String,
