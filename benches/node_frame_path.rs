@@ -17,7 +17,9 @@
 //! Options, as env or after `--`:
 //!   NODE_BENCH_SECS / --secs N          run time, default 60
 //!   NODE_BENCH_MODEL / --model NAME     launch-configs/infer-NAME.yaml, default ebm;
-//!                                       a comma list runs each in turn; `all` = every infer-*.yaml
+//!                                       a comma list runs each in turn; `all` = every infer-*.yaml;
+//!                                       `reference/NAME` = launch-configs/reference/NAME.yaml with
+//!                                       the model from E2E_STEER_REFERENCE_MODELS; `reference` = all six
 //!   NODE_BENCH_CAMERA_HZ / --camera-hz  camera rate, default 30
 //!   NODE_BENCH_INFER_HZ / --infer-hz    node.inference_rate_hz, default 30 (every frame)
 //!   NODE_BENCH_RESTART_ROWS / --restart-rows N
@@ -41,7 +43,6 @@ use std::time::Duration;
 use e2e_steer::can::clock::{monotonic_ns, realtime_ns, Clock, MonotonicClock};
 use e2e_steer::can::Endpoint;
 use e2e_steer::can::{BusEvent, BusStatsSnapshot, CanBus, CanFrame, SendError, TimedFrame};
-use e2e_steer::config::Params;
 use e2e_steer::live::camera::{CameraRejects, SharedSlot};
 use e2e_steer::live::control_loop::control_loop;
 use e2e_steer::live::{inference, sim_bus};
@@ -245,6 +246,8 @@ fn opts(root: &Path) -> Opts {
             .into_iter()
             .map(|(n, _)| n)
             .collect()
+    } else if model == "reference" {
+        common::reference_configs(root)
     } else {
         model.split(',').map(str::to_string).collect()
     };
@@ -273,8 +276,7 @@ fn stage_json(h: &LatencyHistogram) -> serde_json::Value {
 }
 
 fn run_one(root: &Path, name: &str, o: &Opts) -> serde_json::Value {
-    let mut params = Params::from_file(&root.join(format!("launch-configs/infer-{name}.yaml")))
-        .expect("params file");
+    let mut params = common::model_params(root, name);
     params.node.inference_rate_hz = o.infer_hz;
     params.node.validate().expect("node params");
     if let Some(n) = o.jpeg_threads {
