@@ -21,6 +21,7 @@
 //! | [`msgs`] | ROS 2 message structs (CDR) |
 //! | [`node`] | the node core every adapter drives |
 //! | [`config`], [`param`] | the parameters file and its sections; the one parameter error and bounded numbers |
+//! | [`sim`] | the HIL world: tracks, vehicle, camera, safety driver, protocols, scoring |
 //! | [`synth`] | procedural road renderer for synthetic camera frames |
 //! | [`time`] | the two clocks as types: ROS header stamps and the node's clock |
 //!
@@ -38,6 +39,7 @@ pub mod node;
 pub mod pacmod;
 pub mod param;
 pub mod preprocess;
+pub mod sim;
 pub mod speed;
 pub mod synth;
 pub mod time;

@@ -254,6 +254,18 @@ impl<P: LongitudinalPlant> PacmodSim<P> {
         self.wheel_rad
     }
 
+    /// Integrates the physics (actuator, wheel, plant) up to `now_ns`
+    /// without sending anything: for a world that reads the wheel and the
+    /// speed between the simulator's own events.
+    pub fn advance_to(&mut self, now_ns: u64) {
+        self.advance(now_ns);
+    }
+
+    /// Whether `fault` is injected.
+    pub fn has_fault(&self, fault: SimFault) -> bool {
+        self.has(fault)
+    }
+
     /// Puts the wheel somewhere (as if the driver had turned it).
     pub fn set_wheel_angle_rad(&mut self, angle_rad: f64) {
         if angle_rad.is_finite() {

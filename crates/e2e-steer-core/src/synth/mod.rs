@@ -15,8 +15,8 @@ pub mod render;
 pub mod road;
 
 pub use camera::CameraModel;
-pub use render::{Renderer, Style};
-pub use road::RoadScene;
+pub use render::{Renderer, RoadLook, RoadView, SideRoadView, Style, Window, WINDOW_FILL};
+pub use road::{CentreLine, RoadScene};
 
 #[cfg(test)]
 mod tests;

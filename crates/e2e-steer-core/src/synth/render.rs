@@ -51,6 +51,20 @@ struct Layout {
 }
 
 impl Layout {
+    fn of(look: RoadLook) -> Self {
+        match look {
+            RoadLook::TwoLaneAsphalt { lane_width_m } => Self::new(lane_width_m as f32),
+            RoadLook::Gravel { width_m } => {
+                let h = 0.5 * width_m as f32;
+                Self {
+                    asphalt: (0.0, 0.0),
+                    gravel: (-h, h),
+                    lines: [(0.0, 0.0); 3],
+                }
+            }
+        }
+    }
+
     fn new(lane_width_m: f32) -> Self {
         let w = lane_width_m;
         let edge_w = 0.15;
@@ -68,6 +82,72 @@ impl Layout {
         }
     }
 }
+
+/// The road's surface and layout across it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RoadLook {
+    /// Two asphalt lanes with solid edge lines and a dashed centre line, a
+    /// gravel shoulder; the car drives in the right lane (the centre line
+    /// of the view is that lane's centre).
+    TwoLaneAsphalt { lane_width_m: f64 },
+    /// One gravel road `width_m` wide, no markings; the centre line of the
+    /// view is the road's centre.
+    Gravel { width_m: f64 },
+}
+
+/// A side road in the camera's ground frame: a straight strip from
+/// (`forward_m`, `left_m`) along the unit direction (`dir_forward`,
+/// `dir_left`), `width_m` wide and `length_m` long.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SideRoadView {
+    pub forward_m: f64,
+    pub left_m: f64,
+    pub dir_forward: f64,
+    pub dir_left: f64,
+    pub width_m: f64,
+    pub length_m: f64,
+    /// Gravel (else asphalt, without markings).
+    pub gravel: bool,
+}
+
+/// Everything the renderer needs for one frame of an arbitrary road: the
+/// centre line ahead in the camera's ground frame ([`CentreLine`], e.g.
+/// from [`CentreLine::from_path`]), the look, side roads, and what moves
+/// textures and the sky.
+#[derive(Clone, Debug)]
+pub struct RoadView {
+    pub centre: CentreLine,
+    pub look: RoadLook,
+    pub side_roads: Vec<SideRoadView>,
+    /// Distance travelled along the road, m: moves dashes and textures.
+    pub odometer_m: f64,
+    /// Heading of the car in the world, rad: turns the sky and tree line.
+    pub yaw_rad: f64,
+    /// Sensor-noise seed of this frame.
+    pub frame_seed: u64,
+}
+
+/// Rows `rows` and columns `cols` of the output frame: only these pixels
+/// are rendered, the rest is filled with [`WINDOW_FILL`].
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Window {
+    pub rows: std::ops::Range<usize>,
+    pub cols: std::ops::Range<usize>,
+}
+
+/// The grey outside a [`Window`].
+pub const WINDOW_FILL: u8 = 128;
+
+/// Per-row span of one side road, in columns, and its cross-road coverage.
+#[derive(Clone, Copy, Debug, Default)]
+struct SideSpan {
+    /// Car-frame left coordinate interval covered on this row, m.
+    l_lo: f32,
+    l_hi: f32,
+    gravel: bool,
+}
+
+const MAX_SIDE_ROADS: usize = 8;
 
 const DASH_PERIOD_M: f64 = 12.0;
 const DASH_ON_M: f64 = 3.0;
@@ -256,10 +336,64 @@ impl Renderer {
         if out.len() != self.frame_len() {
             return false;
         }
+        let mut centre = std::mem::take(&mut self.centre);
+        CentreLine::build(scene, MAX_FORWARD_M, 0.25, &mut centre);
+        let frame = FrameInputs {
+            centre: &centre,
+            look: RoadLook::TwoLaneAsphalt {
+                lane_width_m: scene.lane_width_m,
+            },
+            side_roads: &[],
+            odometer_m: scene.odometer_m,
+            yaw_rad: scene.yaw_rad,
+            frame_seed: scene.frame_seed,
+        };
+        self.render_frame(&frame, out, None);
+        self.centre = centre;
+        true
+    }
+
+    /// Renders an arbitrary road ([`RoadView`]) into `out` (RGB8,
+    /// `frame_len()` bytes); `window`: only those pixels are rendered (the
+    /// rest is [`WINDOW_FILL`]; with a full-resolution renderer, the pixels
+    /// outside cost nothing). Returns `false` (and
+    /// leaves `out` alone) if `out` has the wrong size.
+    pub fn render_view(
+        &mut self,
+        view: &RoadView,
+        out: &mut [u8],
+        window: Option<&Window>,
+    ) -> bool {
+        if out.len() != self.frame_len() {
+            return false;
+        }
+        let frame = FrameInputs {
+            centre: &view.centre,
+            look: view.look,
+            side_roads: &view.side_roads,
+            odometer_m: view.odometer_m,
+            yaw_rad: view.yaw_rad,
+            frame_seed: view.frame_seed,
+        };
+        self.render_frame(&frame, out, window);
+        true
+    }
+
+    fn render_frame(&mut self, f: &FrameInputs<'_>, out: &mut [u8], window: Option<&Window>) {
+        let full = Window {
+            rows: 0..self.cam.height_px,
+            cols: 0..self.cam.width_px,
+        };
+        let (w, h) = (self.out_cam.width_px, self.out_cam.height_px);
+        let win = window.map(|win| Window {
+            rows: win.rows.start.min(h)..win.rows.end.min(h),
+            cols: win.cols.start.min(w)..win.cols.end.min(w),
+        });
         match self.half.take() {
-            None => self.render_into(scene, out),
             Some(mut half) => {
-                self.render_into(scene, &mut half.buf);
+                // half size: the whole frame is rendered (a window saves
+                // nothing here; use a full-resolution renderer for that)
+                self.render_into(f, &mut half.buf, &full);
                 upscale2x(
                     &half.buf,
                     self.cam.width_px,
@@ -269,30 +403,33 @@ impl Renderer {
                 );
                 self.half = Some(half);
             }
+            None => self.render_into(f, out, win.as_ref().unwrap_or(&full)),
         }
-        true
+        if let Some(win) = &win {
+            fill_outside(out, w, h, win);
+        }
     }
 
-    fn render_into(&mut self, scene: &RoadScene, out: &mut [u8]) {
-        CentreLine::build(scene, MAX_FORWARD_M, 0.25, &mut self.centre);
+    fn render_into(&mut self, f: &FrameInputs<'_>, out: &mut [u8], win: &Window) {
         let (w, h) = (self.cam.width_px, self.cam.height_px);
         let horizon = self.cam.horizon_row() as f32;
         let tree_bottom = horizon + 3.0 * h as f32 / 1208.0;
-        let layout = Layout::new(scene.lane_width_m as f32);
+        let layout = Layout::of(f.look);
         let bins_per_rad = AZIMUTH_BINS as f32 / std::f32::consts::TAU;
-        let yaw_bins = (scene.yaw_rad.rem_euclid(std::f64::consts::TAU) as f32) * bins_per_rad;
+        let yaw_bins = (f.yaw_rad.rem_euclid(std::f64::consts::TAU) as f32) * bins_per_rad;
         let noise_amp = self.style.sensor_noise * 3f32.sqrt() * 2.0;
-        for v in 0..h {
+        let mut spans = [SideSpan::default(); MAX_SIDE_ROADS];
+        for v in win.rows.start..win.rows.end.min(h) {
             let row = &mut out[v * w * 3..(v + 1) * w * 3];
             let vc = v as f32 + 0.5;
-            let ground = if vc > horizon {
-                self.ground_row(v, scene, &layout)
+            let (ground, n_spans) = if vc > horizon {
+                self.ground_row(v, f, &mut spans)
             } else {
-                None
+                (None, 0)
             };
             let vr = self.vig_row[v];
             let hood = v >= self.hood_row0;
-            for u in 0..w {
+            for u in win.cols.start..win.cols.end.min(w) {
                 let idx_h = if hood {
                     (v - self.hood_row0) * w + u
                 } else {
@@ -308,7 +445,7 @@ impl Renderer {
                     if vc >= crown_top && vc < tree_bottom {
                         self.tree(az_bin, vc, crown_top)
                     } else if let Some(g) = &ground {
-                        self.ground_pixel(g, u, &layout)
+                        self.ground_pixel(g, u, &layout, &spans[..n_spans])
                     } else {
                         self.sky(v, az_bin, horizon)
                     }
@@ -322,7 +459,7 @@ impl Renderer {
                 let vig = 1.0 - 0.18 * (self.vig_col[u] + vr);
                 let n = if noise_amp > 0.0 {
                     let hsh =
-                        hash64(scene.frame_seed.wrapping_mul(0x1_0000_0001) ^ ((v * w + u) as u64));
+                        hash64(f.frame_seed.wrapping_mul(0x1_0000_0001) ^ ((v * w + u) as u64));
                     (unit_f32(hsh) - 0.5) * noise_amp
                 } else {
                     0.0
@@ -356,51 +493,90 @@ impl Renderer {
         [35.0 * f, 60.0 * f, 30.0 * f]
     }
 
-    fn ground_row(&self, v: usize, scene: &RoadScene, layout: &Layout) -> Option<GroundRowCache> {
-        let g = self.cam.ground_row(v as f64 + 0.5)?;
+    /// The row's road geometry, and the side roads' spans on it (into
+    /// `spans`; how many).
+    fn ground_row(
+        &self,
+        v: usize,
+        f: &FrameInputs<'_>,
+        spans: &mut [SideSpan; MAX_SIDE_ROADS],
+    ) -> (Option<GroundRowCache>, usize) {
+        let Some(g) = self.cam.ground_row(v as f64 + 0.5) else {
+            return (None, 0);
+        };
         let g_next = self.cam.ground_row(v as f64 + 1.5);
         let depth_m = g_next.map_or(1.0, |n| (g.forward_m - n.forward_m).abs());
         let haze = 1.0 - (-g.forward_m / 900.0).exp() as f32;
-        let Some(c) = self.centre.at(g.forward_m) else {
-            return Some(GroundRowCache {
-                road: false,
-                l0: 0.0,
-                dl: 0.0,
-                half_px: 0.0,
-                s_m: 0.0,
-                dash: 0.0,
-                amp: [0.0, 0.0, 0.0],
-                haze,
-                shade: 1.0,
-            });
-        };
-        let cos = c.heading_rad.cos();
-        // left of the car at column u: -(right0 + u * dright); l across the road
-        let l0 = (-(g.right_at_col0_m) - c.left_m) * cos;
-        let dl = -g.right_per_col_m * cos;
-        let s = c.arc_m + scene.odometer_m;
-        let ds = depth_m / cos.max(0.2);
-        let dash = dash_coverage(s, ds);
         let foot = g.right_per_col_m.max(depth_m) as f32;
         // fade each texture octave once its cell is smaller than ~2 pixels
         let lod = |cell_m: f32| (1.0 - foot / (2.0 * cell_m)).clamp(0.0, 1.0);
-        let _ = layout;
-        Some(GroundRowCache {
-            road: true,
-            l0: l0 as f32,
-            dl: dl as f32,
-            half_px: (0.5 * dl.abs()) as f32,
-            s_m: s as f32,
-            dash,
-            amp: [lod(4.0), lod(0.35), lod(0.03)],
-            haze,
-            shade: self.style.shadows,
-        })
+        let mut n = 0;
+        for sr in f.side_roads.iter().take(MAX_SIDE_ROADS) {
+            if let Some((lo, hi)) = side_interval(sr, g.forward_m) {
+                spans[n] = SideSpan {
+                    l_lo: lo as f32,
+                    l_hi: hi as f32,
+                    gravel: sr.gravel,
+                };
+                n += 1;
+            }
+        }
+        // car-frame left at column u: -(right0 + u * dright)
+        let car_l0 = -(g.right_at_col0_m) as f32;
+        let car_dl = -(g.right_per_col_m) as f32;
+        let Some(c) = f.centre.at(g.forward_m) else {
+            return (
+                Some(GroundRowCache {
+                    road: false,
+                    l0: 0.0,
+                    dl: 0.0,
+                    half_px: 0.0,
+                    s_m: (g.forward_m + f.odometer_m) as f32,
+                    dash: 0.0,
+                    amp: [lod(4.0), lod(0.35), lod(0.03)],
+                    haze,
+                    shade: 0.0,
+                    car_l0,
+                    car_dl,
+                }),
+                n,
+            );
+        };
+        let cos = c.heading_rad.cos();
+        // l across the road, from the centre line
+        let l0 = (-(g.right_at_col0_m) - c.left_m) * cos;
+        let dl = -g.right_per_col_m * cos;
+        let s = c.arc_m + f.odometer_m;
+        let ds = depth_m / cos.max(0.2);
+        let dash = dash_coverage(s, ds);
+        (
+            Some(GroundRowCache {
+                road: true,
+                l0: l0 as f32,
+                dl: dl as f32,
+                half_px: (0.5 * dl.abs()) as f32,
+                s_m: s as f32,
+                dash,
+                amp: [lod(4.0), lod(0.35), lod(0.03)],
+                haze,
+                shade: self.style.shadows,
+                car_l0,
+                car_dl,
+            }),
+            n,
+        )
     }
 
-    fn ground_pixel(&self, g: &GroundRowCache, u: usize, layout: &Layout) -> [f32; 3] {
+    fn ground_pixel(
+        &self,
+        g: &GroundRowCache,
+        u: usize,
+        layout: &Layout,
+        spans: &[SideSpan],
+    ) -> [f32; 3] {
         let haze_rgb = [196.0, 208.0, 220.0];
-        if !g.road {
+        let car_l = g.car_l0 + g.car_dl * u as f32;
+        if !g.road && spans.is_empty() {
             let k = g.haze;
             return [
                 70.0 + (haze_rgb[0] - 70.0) * k,
@@ -408,7 +584,11 @@ impl Renderer {
                 45.0 + (haze_rgb[2] - 45.0) * k,
             ];
         }
-        let l = g.l0 + g.dl * u as f32;
+        let l = if g.road {
+            g.l0 + g.dl * u as f32
+        } else {
+            car_l
+        };
         let s = g.s_m;
         let big = if g.amp[0] > 0.0 {
             g.amp[0] * (self.smooth.sample(l * 4.0, s * 4.0) - 0.5) + 0.5
@@ -427,8 +607,27 @@ impl Renderer {
         };
         let gf = 0.75 + 0.35 * big + 0.25 * mid + 0.1 * grain;
         let mut c = [70.0 * gf, 105.0 * gf, 45.0 * gf];
+        // side roads under the main road (the main road's markings stay)
+        let half_car = 0.5 * g.car_dl.abs();
+        for sp in spans {
+            let cs = coverage(car_l, half_car, (sp.l_lo, sp.l_hi));
+            if cs > 0.0 {
+                let surf = if sp.gravel {
+                    let f = 0.85 + 0.3 * grain + 0.3 * mid;
+                    [140.0 * f, 130.0 * f, 115.0 * f]
+                } else {
+                    let f = 0.82 + 0.2 * big + 0.1 * grain + 0.1 * mid;
+                    [95.0 * f, 95.0 * f, 98.0 * f]
+                };
+                mix(&mut c, surf, cs);
+            }
+        }
         let h = g.half_px;
-        let cg = coverage(l, h, layout.gravel);
+        let cg = if g.road {
+            coverage(l, h, layout.gravel)
+        } else {
+            0.0
+        };
         if cg > 0.0 {
             let f = 0.85 + 0.3 * grain + 0.3 * mid;
             mix(&mut c, [140.0 * f, 130.0 * f, 115.0 * f], cg);
@@ -460,6 +659,60 @@ impl Renderer {
             mix(&mut c, haze_rgb, g.haze);
         }
         c
+    }
+}
+
+/// What one frame is made of (borrowed from a [`RoadView`] or built from a
+/// [`RoadScene`]).
+struct FrameInputs<'a> {
+    centre: &'a CentreLine,
+    look: RoadLook,
+    side_roads: &'a [SideRoadView],
+    odometer_m: f64,
+    yaw_rad: f64,
+    frame_seed: u64,
+}
+
+/// The car-frame left interval (m) a side road covers on the ground row at
+/// `forward_m`, if any: the strip |n . (p - p0)| <= w / 2, 0 <= d . (p - p0)
+/// <= length, with d the road's direction and n its left normal.
+fn side_interval(sr: &SideRoadView, forward_m: f64) -> Option<(f64, f64)> {
+    let (df, dl) = (sr.dir_forward, sr.dir_left);
+    let fr = forward_m - sr.forward_m;
+    let hw = 0.5 * sr.width_m;
+    const EPS: f64 = 1e-6;
+    // across: |-dl fr + df (l - l0)| <= hw
+    let (mut lo, mut hi) = if df.abs() > EPS {
+        let a = sr.left_m + (dl * fr - hw) / df;
+        let b = sr.left_m + (dl * fr + hw) / df;
+        (a.min(b), a.max(b))
+    } else if (dl * fr).abs() <= hw {
+        (f64::NEG_INFINITY, f64::INFINITY)
+    } else {
+        return None;
+    };
+    // along: 0 <= df fr + dl (l - l0) <= length
+    if dl.abs() > EPS {
+        let a = sr.left_m - df * fr / dl;
+        let b = sr.left_m + (sr.length_m - df * fr) / dl;
+        lo = lo.max(a.min(b));
+        hi = hi.min(a.max(b));
+    } else if !(0.0..=sr.length_m).contains(&(df * fr)) {
+        return None;
+    }
+    (lo < hi && lo.is_finite() && hi.is_finite()).then_some((lo, hi))
+}
+
+/// Fills everything outside `win` with [`WINDOW_FILL`].
+fn fill_outside(out: &mut [u8], w: usize, h: usize, win: &Window) {
+    for v in 0..h {
+        let row = &mut out[v * w * 3..(v + 1) * w * 3];
+        if win.rows.contains(&v) {
+            row[..win.cols.start * 3].fill(WINDOW_FILL);
+            row[win.cols.end * 3..].fill(WINDOW_FILL);
+        } else {
+            row.fill(WINDOW_FILL);
+        }
     }
 }
 
@@ -506,6 +759,9 @@ struct GroundRowCache {
     amp: [f32; 3],
     haze: f32,
     shade: f32,
+    /// Car-frame left (m) at column 0 and its change per column (side roads).
+    car_l0: f32,
+    car_dl: f32,
 }
 
 fn mix(c: &mut [f32; 3], to: [f32; 3], a: f32) {

@@ -127,6 +127,46 @@ impl CentreLine {
         let _ = py;
     }
 
+    /// Resamples a centre line given as points in the camera's ground frame
+    /// (forward m, left m, road heading relative to the car rad, arc length
+    /// m), in order along the road from about the car's foot point, onto the
+    /// forward-distance grid of `step_m` up to `max_forward_m`. As in
+    /// [`Self::build`], the line ends where the road turns back towards the
+    /// car (|heading| >= 89 deg) or stops moving away.
+    pub fn from_path(
+        points: impl IntoIterator<Item = (f64, f64, f64, f64)>,
+        max_forward_m: f64,
+        step_m: f64,
+        out: &mut Self,
+    ) {
+        out.step_m = step_m;
+        out.samples.clear();
+        let mut it = points.into_iter();
+        let Some(mut prev) = it.next() else {
+            return;
+        };
+        let mut next_f = 0.0;
+        for cur in it {
+            let (cf, cl, ch, ca) = cur;
+            if ch.abs() >= 89f64.to_radians() || cf <= prev.0 {
+                break;
+            }
+            while next_f <= cf && next_f <= max_forward_m {
+                let t = ((next_f - prev.0) / (cf - prev.0)).clamp(-10.0, 1.0);
+                out.samples.push((
+                    prev.1 + (cl - prev.1) * t,
+                    prev.2 + (ch - prev.2) * t,
+                    prev.3 + (ca - prev.3) * t,
+                ));
+                next_f += step_m;
+            }
+            if next_f > max_forward_m {
+                break;
+            }
+            prev = cur;
+        }
+    }
+
     /// Farthest forward distance covered, m.
     pub fn max_forward_m(&self) -> f64 {
         self.samples.len().saturating_sub(1) as f64 * self.step_m

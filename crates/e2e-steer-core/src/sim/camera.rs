@@ -1,0 +1,286 @@
+//! The simulated front camera: what the Sekonix sees from a pose on a
+//! [`Track`] (the road ahead along the expert line, its look, the side
+//! roads), rendered by [`crate::synth`] and JPEG-encoded by libjpeg-turbo
+//! as the car's camera driver does (quality 90, 4:2:0 chroma subsampling,
+//! baseline Huffman tables). Pure: the pose and the frame index are
+//! arguments; the same inputs give the same bytes.
+
+use super::track::{RoadStyle, Track};
+use super::vehicle::Pose;
+use crate::synth::{
+    CameraModel, CentreLine, Renderer, RoadLook, RoadView, SideRoadView, Style, Window,
+};
+use serde::{Deserialize, Serialize};
+
+/// How far ahead the road is drawn, m.
+pub const VIEW_AHEAD_M: f64 = 600.0;
+/// Step of the centre-line points handed to the renderer, m.
+const PATH_STEP_M: f64 = 1.0;
+
+/// What is rendered of each frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RenderMode {
+    /// Every pixel, at full resolution.
+    Full,
+    /// Half resolution, upscaled 2x (softer, ~4x cheaper; the default).
+    #[default]
+    Half,
+    /// Only the node's crop (full resolution inside, grey outside): the
+    /// cheap mode. The model sees the same pixels as `full`.
+    Crop,
+}
+
+/// Camera settings (the scenario's `camera:`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CameraParams {
+    /// Frame size (the optics scale with it; the node's crop must too).
+    pub width_px: usize,
+    pub height_px: usize,
+    /// Frame rate, Hz.
+    pub rate_hz: f64,
+    /// JPEG quality (1..100), 4:2:0.
+    pub jpeg_quality: i32,
+    pub render: RenderMode,
+    /// The crop rendered in `crop` mode: rows, columns of the frame
+    /// (the node's `preprocess.crop_*`), before scaling to this size.
+    pub crop_rows: (usize, usize),
+    pub crop_cols: (usize, usize),
+    /// Camera position ahead of the rear axle, m.
+    pub forward_m: f64,
+    /// World look.
+    pub texture_seed: u64,
+    pub time_of_day_h: f32,
+    pub shadows: f32,
+    pub sensor_noise: f32,
+}
+
+impl Default for CameraParams {
+    fn default() -> Self {
+        Self {
+            width_px: 1920,
+            height_px: 1208,
+            rate_hz: 30.0,
+            jpeg_quality: 90,
+            render: RenderMode::Half,
+            crop_rows: (520, 864),
+            crop_cols: (300, 1620),
+            forward_m: 1.9,
+            texture_seed: 7,
+            time_of_day_h: 13.0,
+            shadows: 0.0,
+            sensor_noise: 0.5,
+        }
+    }
+}
+
+/// Why a camera could not be built or a frame not be encoded.
+#[derive(Debug, thiserror::Error)]
+pub enum CameraError {
+    #[error("camera: {0}")]
+    Params(String),
+    #[error("JPEG encoder (libjpeg-turbo): {0}")]
+    Jpeg(#[from] turbojpeg::Error),
+}
+
+impl CameraParams {
+    pub fn validate(&self) -> Result<(), CameraError> {
+        let bad = |m: String| Err(CameraError::Params(m));
+        if !(16..=8192).contains(&self.width_px) || !(16..=8192).contains(&self.height_px) {
+            return bad(format!(
+                "frame size {}x{} must be within 16..8192",
+                self.width_px, self.height_px
+            ));
+        }
+        if !(self.rate_hz.is_finite() && (1.0..=120.0).contains(&self.rate_hz)) {
+            return bad(format!("rate_hz {} must be within 1..120", self.rate_hz));
+        }
+        if !(1..=100).contains(&self.jpeg_quality) {
+            return bad(format!(
+                "jpeg_quality {} must be within 1..100",
+                self.jpeg_quality
+            ));
+        }
+        if !(self.forward_m.is_finite() && (0.0..=5.0).contains(&self.forward_m)) {
+            return bad(format!("forward_m {} must be within 0..5", self.forward_m));
+        }
+        Ok(())
+    }
+
+    pub fn period_ns(&self) -> u64 {
+        (1e9 / self.rate_hz).round() as u64
+    }
+
+    /// The crop window scaled from 1920x1208 to this frame size.
+    pub fn crop_window(&self) -> Window {
+        let sx = self.width_px as f64 / 1920.0;
+        let sy = self.height_px as f64 / 1208.0;
+        let f = |v: usize, s: f64| (v as f64 * s).round() as usize;
+        Window {
+            rows: f(self.crop_rows.0, sy).saturating_sub(1)
+                ..(f(self.crop_rows.1, sy) + 1).min(self.height_px),
+            cols: f(self.crop_cols.0, sx).saturating_sub(1)
+                ..(f(self.crop_cols.1, sx) + 1).min(self.width_px),
+        }
+    }
+}
+
+/// The road view from `pose` on `track` (camera `forward_m` ahead of the
+/// rear axle); `hint_s_m`: near where on the expert line the car is.
+pub fn road_view(
+    track: &Track,
+    pose: &Pose,
+    forward_m: f64,
+    hint_s_m: f64,
+    frame_seed: u64,
+    view: &mut RoadView,
+) {
+    let (cx, cy) = pose.point(forward_m, 0.0);
+    let line = track.expert();
+    let foot = line.project(cx, cy, Some((hint_s_m + forward_m, 40.0)));
+    let (sn, cs) = pose.yaw_rad.sin_cos();
+    let to_cam = |x: f64, y: f64| {
+        let (dx, dy) = (x - cx, y - cy);
+        (dx * cs + dy * sn, -dx * sn + dy * cs)
+    };
+    let n = (VIEW_AHEAD_M / PATH_STEP_M) as usize + 2;
+    let path = (0..n).map(|i| {
+        let s = foot.s_m + i as f64 * PATH_STEP_M;
+        let p = line.at(s);
+        let (f, l) = to_cam(p.x_m, p.y_m);
+        let rel = super::line::wrap_pi(p.heading_rad - pose.yaw_rad);
+        (f, l, rel, s - foot.s_m)
+    });
+    CentreLine::from_path(path, VIEW_AHEAD_M, 0.25, &mut view.centre);
+    view.look = match track.style {
+        RoadStyle::Asphalt => RoadLook::TwoLaneAsphalt {
+            lane_width_m: track.lane_width_m,
+        },
+        RoadStyle::Gravel => RoadLook::Gravel {
+            width_m: track.lane_width_m,
+        },
+    };
+    view.side_roads.clear();
+    for sr in track.side_roads() {
+        let w = sr.world;
+        if (sr.s_m - foot.s_m) < -30.0 || (sr.s_m - foot.s_m) > VIEW_AHEAD_M {
+            continue;
+        }
+        let (f, l) = to_cam(w.x_m, w.y_m);
+        let rel = w.heading_rad - pose.yaw_rad;
+        view.side_roads.push(SideRoadView {
+            forward_m: f,
+            left_m: l,
+            dir_forward: rel.cos(),
+            dir_left: rel.sin(),
+            width_m: w.width_m,
+            length_m: w.length_m,
+            gravel: track.style == RoadStyle::Gravel,
+        });
+    }
+    view.odometer_m = foot.s_m;
+    view.yaw_rad = pose.yaw_rad;
+    view.frame_seed = frame_seed;
+}
+
+/// Renderer + JPEG encoder with their buffers (allocated once).
+pub struct SimCamera {
+    params: CameraParams,
+    renderer: Renderer,
+    window: Option<Window>,
+    view: RoadView,
+    rgb: Vec<u8>,
+    jpeg: Vec<u8>,
+    jpeg_len: usize,
+    compressor: turbojpeg::Compressor,
+}
+
+impl SimCamera {
+    pub fn new(params: &CameraParams) -> Result<Self, CameraError> {
+        params.validate()?;
+        let cam = CameraModel::with_size(params.width_px, params.height_px);
+        let style = Style {
+            seed: params.texture_seed,
+            time_of_day_h: params.time_of_day_h,
+            shadows: params.shadows,
+            sensor_noise: params.sensor_noise,
+        };
+        let (renderer, window) = match params.render {
+            RenderMode::Full => (Renderer::new(cam, style), None),
+            RenderMode::Half => (Renderer::half_res(cam, style), None),
+            RenderMode::Crop => (Renderer::new(cam, style), Some(params.crop_window())),
+        };
+        let mut compressor = turbojpeg::Compressor::new()?;
+        compressor.set_quality(params.jpeg_quality)?;
+        compressor.set_subsamp(turbojpeg::Subsamp::Sub2x2)?;
+        compressor.set_optimize(false)?;
+        let cap = compressor.buf_len(params.width_px, params.height_px)?;
+        Ok(Self {
+            rgb: vec![0; renderer.frame_len()],
+            params: params.clone(),
+            renderer,
+            window,
+            view: RoadView {
+                centre: CentreLine::default(),
+                look: RoadLook::Gravel { width_m: 4.0 },
+                side_roads: Vec::new(),
+                odometer_m: 0.0,
+                yaw_rad: 0.0,
+                frame_seed: 0,
+            },
+            jpeg: vec![0; cap],
+            jpeg_len: 0,
+            compressor,
+        })
+    }
+
+    pub fn params(&self) -> &CameraParams {
+        &self.params
+    }
+
+    /// Renders the frame seen from `pose` (RGB8, row-major) and returns it.
+    pub fn render(&mut self, track: &Track, pose: &Pose, hint_s_m: f64, frame_seed: u64) -> &[u8] {
+        road_view(
+            track,
+            pose,
+            self.params.forward_m,
+            hint_s_m,
+            frame_seed,
+            &mut self.view,
+        );
+        self.renderer
+            .render_view(&self.view, &mut self.rgb, self.window.as_ref());
+        &self.rgb
+    }
+
+    /// Renders and JPEG-encodes the frame seen from `pose`.
+    pub fn capture_jpeg(
+        &mut self,
+        track: &Track,
+        pose: &Pose,
+        hint_s_m: f64,
+        frame_seed: u64,
+    ) -> Result<&[u8], CameraError> {
+        self.render(track, pose, hint_s_m, frame_seed);
+        self.encode_last()
+    }
+
+    /// JPEG of the frame rendered last.
+    pub fn encode_last(&mut self) -> Result<&[u8], CameraError> {
+        let image = turbojpeg::Image {
+            pixels: &self.rgb[..],
+            width: self.params.width_px,
+            pitch: self.params.width_px * 3,
+            height: self.params.height_px,
+            format: turbojpeg::PixelFormat::RGB,
+        };
+        self.jpeg_len = self.compressor.compress_to_slice(image, &mut self.jpeg)?;
+        Ok(&self.jpeg[..self.jpeg_len])
+    }
+
+    /// The RGB8 frame rendered last.
+    pub fn rgb(&self) -> &[u8] {
+        &self.rgb
+    }
+}
