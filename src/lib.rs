@@ -22,7 +22,8 @@
 //! steering follows ROS REP 103: positive = left (counter-clockwise).
 
 pub use e2e_steer_core::{
-    camera, config, control, metrics, model, msgs, node, pacmod, preprocess, speed, synth, time,
+    camera, config, control, metrics, model, msgs, node, pacmod, preprocess, sim, speed, synth,
+    time,
 };
 
 pub mod bag;

@@ -12,6 +12,7 @@ mod dataset;
 mod pacmod_sim;
 mod replay;
 mod synth;
+mod synth_drive;
 mod trajectory;
 
 #[derive(Parser, Debug)]

@@ -7,6 +7,8 @@
 //!   and the recorded PACMod CAN frames), which writes it as a rosbag2 MCAP
 //!   (`scripts/make-demo.sh`).
 //! - `synth frame --out FILE.{png,jpg} [--curvature K] ...`: one frame.
+//! - `synth drive --out DIR --seed N ...`: a training recording on a HIL
+//!   track (`synth_drive.rs`).
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
@@ -23,6 +25,9 @@ pub enum SynthCommand {
     Demo(DemoArgs),
     /// Render one frame to a PNG or JPEG file.
     Frame(FrameArgs),
+    /// A training recording: the expert on a seeded HIL track, with
+    /// recovery cameras (frames + bag.json per direction).
+    Drive(Box<super::synth_drive::DriveArgs>),
 }
 
 #[derive(Args, Debug)]
@@ -95,6 +100,7 @@ pub fn run(cmd: SynthCommand) -> Result<()> {
     match cmd {
         SynthCommand::Demo(a) => demo(&a),
         SynthCommand::Frame(a) => frame(&a),
+        SynthCommand::Drive(a) => super::synth_drive::run(&a),
     }
 }
 

@@ -226,15 +226,22 @@ fn encode(msg: Message) -> CanFrame {
 /// The reports recorded at one 10 ms tick of the demo (PACMod disabled:
 /// the human drives; OUTPUT_VALUE = the measured wheel = the human's).
 pub fn recorded_reports(st: &DriveState) -> [CanFrame; 3] {
+    reports(st.wheel_angle_rad, st.speed_m_s)
+}
+
+/// The reports of a human drive at one 10 ms tick: GLOBAL_RPT (disabled),
+/// STEERING_RPT (MANUAL_INPUT = OUTPUT_VALUE = the human's wheel, rad),
+/// VEHICLE_SPEED_RPT.
+pub fn reports(wheel_rad: f64, speed_m_s: f64) -> [CanFrame; 3] {
     [
         encode(Message::GlobalRpt(GlobalRpt::default())),
         encode(Message::SteeringRpt(SteeringRpt {
-            manual_input_rad: st.wheel_angle_rad,
-            output_value_rad: st.wheel_angle_rad,
+            manual_input_rad: wheel_rad,
+            output_value_rad: wheel_rad,
             ..SteeringRpt::default()
         })),
         encode(Message::VehicleSpeedRpt(VehicleSpeedRpt {
-            speed_m_s: st.speed_m_s,
+            speed_m_s,
             valid: true,
         })),
     ]

@@ -13,6 +13,7 @@ pub mod drive;
 pub mod noise;
 pub mod render;
 pub mod road;
+pub mod training;
 
 pub use camera::CameraModel;
 pub use render::{Renderer, RoadLook, RoadView, SideRoadView, Style, Window, WINDOW_FILL};
