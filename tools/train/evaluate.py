@@ -1,0 +1,178 @@
+#!/usr/bin/env python3
+"""The paper's evaluation of the trained models, on this project's data.
+
+Usage: evaluate.py --bags DIR [--hil-out DIR] [--models m1,...] [--out FILE]
+                   [--bin E2E_STEER] [--quick]
+
+1. Off-policy: every held-out recording in --bags (the ones whose
+   self-description says split val or test, `tools/train/make_sim_recordings.sh`)
+   replayed through the node core (`e2e-steer replay`) with each model in
+   models/trained/: MAE, RMSE, whiteness of the model's output and the
+   expert's, grouped as validation roads, test roads (gravel, seen style) and
+   test roads of the style kept out of training (asphalt).
+2. On-policy (with --hil-out, the summaries `tools/train/evaluate_hil.sh` left
+   there): interventions, W_cmd, W_eff, VISTA crashes, lateral error.
+Writes the tables as markdown (default docs/evaluation-tables.md), which
+docs/evaluation.md includes by reference, and prints them. Needs ruamel.yaml
+(the project venv, scripts/setup-venv.sh).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+MODELS = ["ebm", "ebm_temporal", "ebm_soft", "regression", "classification", "mdn"]
+PAPER = {  # Table 1 of the paper (real world, means over 3 runs)
+    "ebm": (2.33, 32.05, 165.82, 1.67, 119.19),
+    "ebm_temporal": (3.33, 41.03, 111.30, 2.33, 55.98),
+    "ebm_soft": (4.66, 36.12, 56.78, 3, 80.85),
+    "regression": (1.66, 27.54, 48.76, 0, 24.47),
+    "classification": (3.00, 45.77, 210.60, 1, 111.04),
+    "mdn": (3.66, 25.59, 35.49, 3, 36.27),
+}
+NAMES = {"ebm": "EBM", "ebm_temporal": "EBM temporal smoothing", "ebm_soft": "EBM soft targets",
+         "regression": "Regression (MAE)", "classification": "Classification (512)", "mdn": "MDN (5)"}
+
+
+def info(bag: Path) -> dict:
+    """The recording's self-description (metadata.yaml custom_data)."""
+    from ruamel.yaml import YAML  # rosbags' own YAML library, in the project venv
+
+    meta = YAML(typ="safe").load((bag / "metadata.yaml").read_text())
+    cd = (meta.get("rosbag2_bagfile_information") or {}).get("custom_data") or {}
+    v = cd.get("e2e_steer.dataset")
+    return json.loads(v) if v else {}
+
+
+def group(i: dict) -> str | None:
+    sp = i.get("split")
+    if sp == "val":
+        return "validation roads"
+    if sp == "test":
+        return "test roads, asphalt (style not trained)" if i.get("style") == "asphalt" else "test roads, gravel"
+    return None
+
+
+def replay(bin_: str, model: str, bag: Path, tmp: Path) -> dict:
+    params = tmp / f"{model}.yaml"
+    params.write_text(
+        "e2e_steer:\n  ros__parameters:\n    preprocess:\n      jpeg_decoder: turbojpeg_crop\n"
+        f"    model:\n      path: {ROOT / 'models/trained' / (model + '.onnx')}\n"
+        "      formulation: steering\n      output: steering\n")
+    out = tmp / f"{model}-{bag.name}"
+    r = subprocess.run([bin_, "--log", "error", "replay", "--params", str(params), str(bag),
+                        "--out", str(out), "--no-plots"], capture_output=True, text=True)
+    if r.returncode != 0:
+        raise SystemExit(f"replay {model} {bag.name} failed:\n{r.stderr[-2000:]}")
+    return json.loads((out / "metrics.json").read_text())
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--bags", type=Path, required=True)
+    ap.add_argument("--hil-out", type=Path)
+    ap.add_argument("--models", default=",".join(MODELS))
+    ap.add_argument("--out", type=Path, default=ROOT / "docs/evaluation-tables.md")
+    ap.add_argument("--bin", default=str(ROOT / "target/release/e2e-steer"))
+    a = ap.parse_args()
+    if not Path(a.bin).exists():
+        a.bin = str(ROOT / "target/debug/e2e-steer")
+    models = a.models.split(",")
+    bags = sorted(p for p in a.bags.iterdir() if (p / "metadata.yaml").exists())
+    groups: dict[str, list[Path]] = {}
+    for b in bags:
+        g = group(info(b))
+        if g:
+            groups.setdefault(g, []).append(b)
+    if not groups:
+        raise SystemExit(f"no held-out (val/test) recordings in {a.bags}")
+    rows = {}
+    with tempfile.TemporaryDirectory() as t:
+        tmp = Path(t)
+        for m in models:
+            for g, gb in groups.items():
+                acc = {"n": 0, "ae": 0.0, "se": 0.0, "w": 0.0, "wt": 0.0, "s": 0.0}
+                for b in gb:
+                    r = replay(a.bin, m, b, tmp)
+                    mv = r["model_vs_truth"]
+                    n, d = mv["n"], r["duration_s"]
+                    acc["n"] += n
+                    acc["ae"] += mv["mae_deg"] * n
+                    acc["se"] += mv["rmse_deg"] ** 2 * n
+                    acc["w"] += r["whiteness_model_deg_s"] * d
+                    acc["wt"] += r["whiteness_truth_deg_s"] * d
+                    acc["s"] += d
+                rows[(m, g)] = acc
+    out = ["## Off-policy: held-out recordings through `e2e-steer replay`", "",
+           "Front camera only, the node core at 12 Hz, the graph-decoded angle;",
+           "MAE / RMSE against the expert's STEERING_RPT at the frame stamp, frame",
+           "weighted; whiteness (deg/s) of the model's output and of the expert,",
+           "time weighted over the recordings of the group.", ""]
+    for g, gb in groups.items():
+        out += [f"### {g} ({len(gb)} recordings: {', '.join(b.name for b in gb)})", "",
+                "| model | MAE deg | RMSE deg | W model deg/s | W expert deg/s | frames |",
+                "|---|---|---|---|---|---|"]
+        for m in models:
+            r = rows[(m, g)]
+            n = max(r["n"], 1)
+            s = max(r["s"], 1e-9)
+            out.append(f"| {NAMES.get(m, m)} | {r['ae'] / n:.2f} | {(r['se'] / n) ** 0.5:.2f} | "
+                       f"{r['w'] / s:.1f} | {r['wt'] / s:.1f} | {r['n']} |")
+        out.append("")
+    if a.hil_out:
+        out += hil_tables(a.hil_out, models)
+    text = "\n".join(out) + "\n"
+    a.out.write_text(text)
+    print(text)
+    return 0
+
+
+def hil_tables(d: Path, models: list[str]) -> list[str]:
+    out = ["## On-policy: the HIL harness (`e2e-steer hil --fast`)", ""]
+    found = sorted(d.glob("*/summary.json"))
+    if not found:
+        return out + [f"(no summaries in {d})", ""]
+    out += ["| run | model | protocol | km | interventions | crashes | W_cmd deg/s | W_eff deg/s | lateral error RMS m |",
+            "|---|---|---|---|---|---|---|---|---|"]
+    for f in found:
+        s = json.loads(f.read_text())
+        g = lambda *k: _get(s, *k)
+        out.append(f"| {f.parent.name} | {g('model')} | {g('protocol')} | {_num(g('distance_km'))} | "
+                   f"{_num(g('interventions'))} | {_num(g('crashes'))} | {_num(g('whiteness_cmd_deg_s'))} | "
+                   f"{_num(g('whiteness_eff_deg_s'))} | {_num(g('lateral_error_rms_m'))} |")
+    out += ["", "The paper's Table 1 (real car, 4.3 km both ways, means over 3 runs):", "",
+            "| model | interventions | W_eff deg/s | W_cmd deg/s | VISTA crashes | VISTA W_cmd deg/s |",
+            "|---|---|---|---|---|---|"]
+    for m in models:
+        p = PAPER.get(m)
+        if p:
+            out.append(f"| {NAMES[m]} | " + " | ".join(str(x) for x in p) + " |")
+    return out + [""]
+
+
+def _get(s: dict, *keys):
+    for k in keys:
+        if isinstance(s, dict) and k in s:
+            return s[k]
+        for v in s.values() if isinstance(s, dict) else []:
+            if isinstance(v, dict) and k in v:
+                return v[k]
+    return None
+
+
+def _num(v) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.2f}"
+    return str(v)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
