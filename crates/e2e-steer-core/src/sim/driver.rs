@@ -48,6 +48,8 @@ pub struct DriverParams {
     /// Pure-pursuit look-ahead of the human: `lookahead_min_m + lookahead_s * v`.
     pub lookahead_min_m: f64,
     pub lookahead_s: f64,
+    /// Hands off the wheel this long before pressing engage, s.
+    pub release_s: f64,
     /// A failed engage is retried after this, s.
     pub retry_s: f64,
 }
@@ -66,6 +68,7 @@ impl Default for DriverParams {
             max_torque_raw: 8.0,
             lookahead_min_m: 6.0,
             lookahead_s: 0.8,
+            release_s: 0.3,
             retry_s: 1.5,
         }
     }
@@ -118,12 +121,17 @@ enum Phase {
         since_ns: u64,
         reason: TakeoverReason,
     },
-    /// Grabbing (autonomous still) or steering by hand.
+    /// Grabbing (autonomous still) or steering by hand; the engage may be
+    /// asked for from `engage_after_ns` on.
     Manual {
-        since_ns: u64,
         grabbed: bool,
+        engage_after_ns: u64,
     },
-    /// Hands off, engage requested at `at_ns`.
+    /// Hands off the wheel since `since_ns`, before pressing engage.
+    Releasing {
+        since_ns: u64,
+    },
+    /// Engage requested at `at_ns`.
     Engaging {
         at_ns: u64,
     },
@@ -148,13 +156,14 @@ impl SafetyDriver {
         Self::with_first_engage(p, s_ns(p.reengage_delay_s))
     }
 
-    /// ... or first at `first_engage_ns`.
+    /// ... or first at `first_engage_ns` (the hands come off the wheel
+    /// then; the request follows `release_s` later).
     pub fn with_first_engage(p: DriverParams, first_engage_ns: u64) -> Self {
         Self {
             p,
             phase: Phase::Manual {
-                since_ns: first_engage_ns.saturating_sub(s_ns(p.reengage_delay_s)),
                 grabbed: false,
+                engage_after_ns: first_engage_ns,
             },
             takeovers: 0,
         }
@@ -172,6 +181,13 @@ impl SafetyDriver {
         (self.p.torque_per_rad * (v.wanted_wheel_rad - v.wheel_rad)).clamp(-m, m)
     }
 
+    fn manual(&mut self, now_ns: u64, grabbed: bool) {
+        self.phase = Phase::Manual {
+            grabbed,
+            engage_after_ns: now_ns + s_ns(self.p.reengage_delay_s),
+        };
+    }
+
     /// One step at `now_ns`.
     pub fn step(&mut self, v: &DriverView, now_ns: u64) -> DriverAction {
         let p = self.p;
@@ -180,10 +196,7 @@ impl SafetyDriver {
             Phase::Watching => {
                 if !v.autonomous {
                     // the node or the PACMod disengaged: drive by hand
-                    self.phase = Phase::Manual {
-                        since_ns: now_ns,
-                        grabbed: false,
-                    };
+                    self.manual(now_ns, false);
                     act.torque_raw = self.manual_torque(v);
                 } else if let Some(reason) = self.trigger(v) {
                     self.phase = Phase::Reacting {
@@ -194,47 +207,51 @@ impl SafetyDriver {
             }
             Phase::Reacting { since_ns, reason } => {
                 if !v.autonomous {
-                    self.phase = Phase::Manual {
-                        since_ns: now_ns,
-                        grabbed: false,
-                    };
+                    self.manual(now_ns, false);
                     act.torque_raw = self.manual_torque(v);
                 } else if now_ns >= since_ns + s_ns(p.reaction_s) {
                     self.takeovers += 1;
                     act.takeover = Some(reason);
                     act.torque_raw = self.grab_torque(v);
-                    self.phase = Phase::Manual {
-                        since_ns: now_ns,
-                        grabbed: true,
-                    };
+                    self.manual(now_ns, true);
                 }
             }
-            Phase::Manual { since_ns, grabbed } => {
+            Phase::Manual {
+                grabbed,
+                engage_after_ns,
+            } => {
                 if v.autonomous && grabbed {
                     // still enabled: keep the grab until the PACMod lets go
                     act.torque_raw = self.grab_torque(v);
+                } else if v.autonomous {
+                    // engaged by someone else: watch
+                    self.phase = Phase::Watching;
                 } else {
                     let settled = v.offset_m.abs() <= p.settle_offset_m
                         && v.heading_err_rad.abs() <= p.settle_heading_rad;
-                    if now_ns >= since_ns + s_ns(p.reengage_delay_s) && settled && !v.autonomous {
-                        act.engage = true;
-                        self.phase = Phase::Engaging { at_ns: now_ns };
-                    } else if v.autonomous {
-                        // engaged by someone else (the first engage): watch
-                        self.phase = Phase::Watching;
+                    if now_ns >= engage_after_ns && settled {
+                        self.phase = Phase::Releasing { since_ns: now_ns };
                     } else {
                         act.torque_raw = self.manual_torque(v);
                     }
+                }
+            }
+            Phase::Releasing { since_ns } => {
+                if v.autonomous {
+                    self.phase = Phase::Watching;
+                } else if now_ns >= since_ns + s_ns(p.release_s) {
+                    act.engage = true;
+                    self.phase = Phase::Engaging { at_ns: now_ns };
                 }
             }
             Phase::Engaging { at_ns } => {
                 if v.autonomous {
                     self.phase = Phase::Watching;
                 } else if now_ns >= at_ns + s_ns(p.retry_s) {
-                    // not engaged: take the wheel again, retry later
+                    // not engaged: take the wheel again, retry soon
                     self.phase = Phase::Manual {
-                        since_ns: now_ns.saturating_sub(s_ns(p.reengage_delay_s)),
                         grabbed: false,
+                        engage_after_ns: now_ns,
                     };
                     act.torque_raw = self.manual_torque(v);
                 }
@@ -292,10 +309,13 @@ mod tests {
     #[test]
     fn takes_over_after_the_reaction_time_and_reengages_after_the_delay() {
         let mut d = SafetyDriver::new(DriverParams::default());
-        // starts manual, near the line: engages after the delay
+        // starts manual, near the line: lets go after the delay, then engages
         assert!(!d.step(&view(false, 0.0), 0).engage);
-        assert!(d.step(&view(false, 0.0), 3 * S).engage);
-        assert_eq!(d.step(&view(true, 0.0), 3 * S + S / 10).torque_raw, 0.0);
+        let a = d.step(&view(false, 0.0), 3 * S);
+        assert!(!a.engage && a.torque_raw == 0.0);
+        assert!(!d.step(&view(false, 0.0), 3 * S + S / 10).engage);
+        assert!(d.step(&view(false, 0.0), 3 * S + 3 * S / 10).engage);
+        assert_eq!(d.step(&view(true, 0.0), 3 * S + S / 2).torque_raw, 0.0);
         // drifts out: nothing for the reaction time, then the grab
         let t0 = 10 * S;
         assert_eq!(d.step(&view(true, 1.2), t0), DriverAction::default());
@@ -304,15 +324,17 @@ mod tests {
         assert_eq!(a.takeover, Some(TakeoverReason::Offset));
         assert!(a.torque_raw <= -4.0, "{a:?}");
         assert_eq!(d.takeovers(), 1);
-        // the PACMod disables; the driver steers, and not before 3 s engages
+        // the PACMod disables; the driver steers, lets go 3 s after the grab
         let a = d.step(&view(false, 0.8), t0 + S / 2);
         assert!(a.torque_raw < 0.0 && !a.engage);
-        assert!(!d.step(&view(false, 0.1), t0 + 3 * S).engage);
-        assert!(d.step(&view(false, 0.1), t0 + 3 * S + S / 2).engage);
-        // the node did not engage: retry
+        assert!(d.step(&view(false, 0.1), t0 + 3 * S).torque_raw != 0.0);
+        assert_eq!(d.step(&view(false, 0.1), t0 + 33 * S / 10).torque_raw, 0.0);
+        assert!(d.step(&view(false, 0.1), t0 + 36 * S / 10).engage);
+        // the node did not engage: take the wheel, then retry
         assert!(!d.step(&view(false, 0.1), t0 + 4 * S).engage);
-        let a = d.step(&view(false, 0.1), t0 + 5 * S + S / 10);
+        let a = d.step(&view(false, 0.1), t0 + 51 * S / 10);
         assert!(!a.engage);
-        assert!(d.step(&view(false, 0.1), t0 + 5 * S + S / 5).engage);
+        d.step(&view(false, 0.1), t0 + 52 * S / 10);
+        assert!(d.step(&view(false, 0.1), t0 + 55 * S / 10).engage);
     }
 }

@@ -32,8 +32,8 @@ pub struct GeneratorOptions {
     pub s_bend_probability: f64,
     /// Curvature ramps (clothoids) are this long, m.
     pub transition_m: f64,
-    /// Side roads, one per straight of at least `side_road_min_straight_m`
-    /// until this many are placed.
+    /// Side roads, spread evenly over the driven stretch, each in the
+    /// middle of a straight of `side_road_min_straight_m` (at least 60 m).
     pub side_roads: usize,
     pub side_road_min_straight_m: f64,
     /// Angle between the road and a side road, degrees (drawn uniformly).
@@ -138,21 +138,35 @@ pub fn generate(opts: &GeneratorOptions) -> Result<Road, TrackError> {
     let mut knots = Knots(vec![(0.0, 0.0)]);
     // straight start (margin + 40 m), so the car starts on a straight
     knots.push(0.0, 0.0, END_MARGIN_M + 40.0);
-    let mut straights: Vec<(f64, f64)> = vec![(END_MARGIN_M, END_MARGIN_M + 40.0)];
+    // side roads sit in the middle of straights made for them, spread
+    // evenly over the driven stretch
+    let min_straight = o.side_road_min_straight_m.max(20.0);
+    let mut junction_targets: Vec<f64> = (0..o.side_roads)
+        .map(|i| END_MARGIN_M + o.length_m * (i as f64 + 1.0) / (o.side_roads as f64 + 1.0))
+        .collect();
+    junction_targets.reverse();
+    let mut junctions: Vec<f64> = Vec::new();
     let mut heading = 0.0f64;
     while knots.end() < total {
+        if let Some(&target) = junction_targets.last() {
+            if knots.end() + ramp + 0.5 * min_straight >= target {
+                junction_targets.pop();
+                let s0 = knots.end() + ramp;
+                knots.push(0.0, ramp, min_straight.max(60.0));
+                junctions.push(0.5 * (s0 + knots.end()));
+                continue;
+            }
+        }
         if rng.next_f64() < o.straight_share {
             let len = rng.range(25.0, 140.0);
-            let s0 = knots.end() + ramp;
             knots.push(0.0, ramp, len);
-            straights.push((s0, knots.end()));
             continue;
         }
         // curvature uniform in 1/R between the radii
         let kmin = 1.0 / o.max_radius_m;
         let kmax = 1.0 / o.min_radius_m;
         let k = rng.range(kmin, kmax);
-        // turn angle 20..110 degrees, smaller for tight curves at the limit
+        // turn angle 20..110 degrees
         let turn = rng.range(20f64, 110.0).to_radians();
         let hold = (turn / k - ramp).max(5.0);
         // prefer turning back towards the initial direction: no loops
@@ -181,17 +195,11 @@ pub fn generate(opts: &GeneratorOptions) -> Result<Road, TrackError> {
     knots.push(0.0, ramp, 60.0);
     let centre = Line::from_curvature((0.0, 0.0, 0.0), knots.end(), LINE_STEP_M, |s| knots.at(s))?;
     let driven_end = END_MARGIN_M + o.length_m;
-    // side roads on the straights (not the first and last: starts and ends)
     let mut side_roads = Vec::new();
-    let min_straight = o.side_road_min_straight_m.max(20.0);
-    for &(a, b) in straights.iter().skip(1) {
-        if side_roads.len() >= o.side_roads {
-            break;
-        }
-        if b - a < min_straight || b > driven_end - 60.0 {
+    for s in junctions {
+        if s > driven_end - 30.0 {
             continue;
         }
-        let s = 0.5 * (a + b);
         let p = centre.at(s);
         let angle = rng.range(a_lo, a_hi).to_radians();
         let side = if rng.next_f64() < 0.5 { 1.0 } else { -1.0 };
@@ -205,11 +213,10 @@ pub fn generate(opts: &GeneratorOptions) -> Result<Road, TrackError> {
     }
     if side_roads.len() < o.side_roads {
         return bad(format!(
-            "only {} of {} side roads fit: the track has too few straights of {} m or more \
-             (longer track, lower side_road_min_straight_m, higher straight_share)",
+            "only {} of {} side roads fit on {} m (longer track or fewer side roads)",
             side_roads.len(),
             o.side_roads,
-            min_straight
+            o.length_m
         ));
     }
     Road::from_centre(

@@ -14,7 +14,8 @@
 //! - [`oracle`]: steering from the true geometry (pure pursuit);
 //! - [`world`]: all of it as the PACMod side of the CAN bus, with the
 //!   protocols (driver, VISTA) and the fault schedule;
-//! - [`record`], [`score`]: what a run records and how it is scored.
+//! - [`record`], [`score`]: what a run records and how it is scored;
+//! - [`scenario`]: the scenario file.
 
 pub mod camera;
 pub mod driver;
@@ -22,6 +23,7 @@ pub mod generator;
 pub mod line;
 pub mod oracle;
 pub mod record;
+pub mod scenario;
 pub mod score;
 pub mod track;
 pub mod vehicle;
@@ -33,6 +35,7 @@ pub use generator::{generate, GeneratorOptions};
 pub use line::Line;
 pub use oracle::{Oracle, OracleParams};
 pub use record::RunRecord;
+pub use scenario::{LatencyModel, ModelChoice, Scenario, TrackSource, Transport};
 pub use score::{score, Metrics, ScoreParams, Scores};
 pub use track::{Direction, Road, RoadStyle, Track};
 pub use vehicle::{Bicycle, Pose};

@@ -71,6 +71,8 @@ impl Gaussian {
         ((h >> 11) as f64 + 0.5) / (1u64 << 53) as f64
     }
 
+    /// The next sample (an endless sequence: not an `Iterator`).
+    #[allow(clippy::should_implement_trait)]
     pub fn next(&mut self) -> f64 {
         if let Some(z) = self.spare.take() {
             return z;

@@ -303,11 +303,10 @@ pub fn score(rec: &RunRecord, p: &ScoreParams) -> Scores {
     let mut last_operator_off: Option<u64> = None;
     for e in &rec.events {
         match e {
-            RunEvent::EngageRequest { t_ns, engage } => {
-                if !engage {
-                    last_operator_off = Some(*t_ns);
-                }
-            }
+            RunEvent::EngageRequest {
+                t_ns,
+                engage: false,
+            } => last_operator_off = Some(*t_ns),
             RunEvent::Intervention { t_ns, cause, .. } => {
                 let leg = leg_at(*t_ns);
                 each(leg, &mut |acc| {

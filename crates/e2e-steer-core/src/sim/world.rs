@@ -117,7 +117,6 @@ pub enum FaultKind {
 
 /// A fault at a time (s after the start of the run).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct FaultEvent {
     pub at_s: f64,
     #[serde(flatten)]
