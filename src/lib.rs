@@ -16,17 +16,20 @@
 //! | [`speed`] expert trajectory lookup and longitudinal control | [`live`] the live node: threads, ROS 2, CAN |
 //! | [`metrics`] whiteness, errors, histograms | [`workers`] threads the core asks for |
 //! | [`node`] the node core every adapter drives | `src/cli`: the `e2e-steer` command (binary) |
-//! | [`config`], [`msgs`], [`synth`] | |
+//! | [`config`], [`msgs`], [`synth`] | [`hil`] the hardware-in-the-loop harness |
+//! | [`sim`] the HIL world: tracks, vehicle, camera, driver, scoring | |
 //!
 //! Units are SI and carried in names (`_rad`, `_rad_s`, `_m_s`, `_ns`);
 //! steering follows ROS REP 103: positive = left (counter-clockwise).
 
 pub use e2e_steer_core::{
-    camera, config, control, metrics, model, msgs, node, pacmod, preprocess, speed, synth, time,
+    camera, config, control, metrics, model, msgs, node, pacmod, preprocess, sim, speed, synth,
+    time,
 };
 
 pub mod bag;
 pub mod can;
+pub mod hil;
 pub mod live;
 pub mod replay;
 pub mod ros;

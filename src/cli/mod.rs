@@ -8,6 +8,7 @@ mod run;
 use std::process::ExitCode;
 
 mod can;
+mod hil;
 mod pacmod_sim;
 mod replay;
 mod synth;
@@ -16,14 +17,11 @@ mod trajectory;
 #[derive(Parser, Debug)]
 #[command(name = "e2e-steer", version, about = "End-to-end neural steering over PACMod 3", long_about = None)]
 struct Cli {
-    /// Log filter (tracing EnvFilter syntax), e.g. `info` or `e2e_steer=debug`.
-    #[arg(
-        long,
-        global = true,
-        env = "E2E_STEER_LOG",
-        default_value = "info,rustdds=warn,ros2_client=warn"
-    )]
-    log: String,
+    /// Log filter (tracing EnvFilter syntax), e.g. `info` or `e2e_steer=debug`
+    /// [default: info,rustdds=warn,ros2_client=warn; `hil`: error (the run's
+    /// events are in its events.json)].
+    #[arg(long, global = true, env = "E2E_STEER_LOG")]
+    log: Option<String>,
     #[command(subcommand)]
     command: Command,
 }
@@ -51,11 +49,17 @@ enum Command {
     Synth(synth::SynthCommand),
     /// Replay a rosbag2 recording through the node core (simulated time) and report.
     Replay(Box<replay::ReplayArgs>),
+    /// Hardware-in-the-loop: the node steers a simulated Lexus on a track, scored as in the paper.
+    Hil(Box<hil::HilArgs>),
 }
 
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
-    init_tracing(&cli.log);
+    let default_log = match cli.command {
+        Command::Hil(_) => "error",
+        _ => "info,rustdds=warn,ros2_client=warn",
+    };
+    init_tracing(cli.log.as_deref().unwrap_or(default_log));
     let result: anyhow::Result<()> = match cli.command {
         Command::Info => info(),
         Command::Can(args) => can::run(args),
@@ -66,6 +70,7 @@ pub fn main() -> ExitCode {
         Command::Params(cmd) => params::run(cmd),
         Command::Synth(cmd) => synth::run(cmd),
         Command::Replay(args) => replay::run(*args),
+        Command::Hil(args) => hil::run(*args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
