@@ -1,0 +1,531 @@
+//! `e2e-steer hil --fast`: the harness must be able to fail (issue 15).
+//!
+//! - the oracle (pure pursuit on the true geometry) drives the bundled
+//!   scenario both ways without an intervention, W_cmd close to the expert's;
+//! - a constant-zero model intervenes exactly where a straight line from
+//!   each engage leaves the takeover band (computed here from the geometry
+//!   and the actuator's constants);
+//! - white noise on the oracle raises W_cmd as the noise predicts and W_eff
+//!   as the PACMod actuator (rate limit, first-order lag) predicts;
+//! - a driver torque at a time is exactly one intervention, detected and
+//!   reported by the node (its cause: steering);
+//! - VISTA: a crash is counted when |offset| first exceeds 2 m, and the car
+//!   restarts on the line 2 s of expert driving further on;
+//! - the bundled (seeded random, untrained) network is scored badly, each
+//!   of the safety driver's takeovers is an intervention the node reported,
+//!   and two runs of the binary write byte-identical outputs.
+//!
+//! The oracle runs render nothing (fast in the dev profile); the network
+//! runs use a 960x604 camera on a 2 x 200 m road.
+
+use e2e_steer::hil::fast::{FastOutput, FastRun, T0_NS};
+use e2e_steer::hil::setup::{prepare, Prepared};
+use e2e_steer::sim::record::RunEvent;
+use e2e_steer::sim::score::{score, Metrics};
+use e2e_steer::sim::RunRecord;
+use std::path::{Path, PathBuf};
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The bundled scenario's road with `extra` YAML appended.
+fn scenario(dir: &Path, name: &str, extra: &str) -> PathBuf {
+    let params = repo().join("launch-configs/hil.yaml");
+    let text = format!(
+        "name: {name}\n\
+         track:\n  generator: {{seed: 11, length_m: 600, style: gravel, lane_width_m: 4.0, side_roads: 2}}\n\
+         directions: [forward, reverse]\n\
+         node_params: {}\n\
+         outputs: {{plots: false, mcap_camera_hz: 0}}\n{extra}",
+        params.display()
+    );
+    let path = dir.join(format!("{name}.yaml"));
+    std::fs::write(&path, text).expect("write scenario");
+    path
+}
+
+fn run(path: &Path, out: &Path) -> (Prepared, FastOutput) {
+    let prep = prepare(path, None, out).expect("prepare");
+    let o = {
+        let run = FastRun::new(&prep, Box::new(|| 0)).expect("run");
+        run.run(&mut |_| {}).expect("run")
+    };
+    (prep, o)
+}
+
+fn metrics(prep: &Prepared, rec: &RunRecord) -> Metrics {
+    score(rec, &prep.scenario.scoring).total
+}
+
+fn interventions(rec: &RunRecord) -> Vec<(u64, String)> {
+    rec.events
+        .iter()
+        .filter_map(|e| match e {
+            RunEvent::Intervention { t_ns, coarse, .. } => Some((*t_ns, coarse.clone())),
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn the_oracle_drives_both_ways_without_an_intervention() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let s = scenario(dir.path(), "oracle", "model: {oracle: {gain: 1.0}}\n");
+    let (prep, o) = run(&s, &dir.path().join("out"));
+    let sc = score(&o.record, &prep.scenario.scoring);
+    assert_eq!(sc.by_direction.len(), 2, "both directions scored");
+    for (dir_name, m) in &sc.by_direction {
+        assert_eq!(m.interventions, 0, "{dir_name}: {m:?}");
+        assert_eq!(m.takeovers, 0, "{dir_name}");
+        assert_eq!(m.disengagements, 0, "{dir_name}");
+        assert!(m.distance_m > 590.0, "{dir_name}: drove {} m", m.distance_m);
+        assert!(m.autonomous_share.unwrap_or(0.0) > 0.95, "{dir_name}");
+        assert!(m.lateral.max_m.unwrap_or(9.0) < 0.5, "{dir_name}");
+        let (w, we) = (
+            m.w_cmd_deg_s.unwrap_or(0.0),
+            m.w_expert_deg_s.unwrap_or(0.0),
+        );
+        assert!(we > 5.0, "{dir_name}: the road has curves (W_expert {we})");
+        assert!(
+            (w / we - 1.0).abs() < 0.3,
+            "{dir_name}: W_cmd {w} vs W_expert {we}"
+        );
+        assert!(m.commands > 500, "{dir_name}: {} commands", m.commands);
+    }
+}
+
+/// Where a car whose steering wheel is brought to 0 from `wheel_rad` (at
+/// the PACMod's rate `rate_rad_s`, then its first-order lag `lag_s`) and
+/// held there, at `speed_m_s`, first leaves the band |offset| <= `band_m`
+/// around the expert line before `end_s_m`: its arc length on the line.
+/// A kinematic bicycle, wheelbase 2.79 m, steering ratio 14.7.
+#[allow(clippy::too_many_arguments)]
+fn zero_steer_exit(
+    track: &e2e_steer::sim::Track,
+    (mut x, mut y, mut yaw): (f64, f64, f64),
+    (wheel_rad, speed_m_s): (f64, f64),
+    (rate_rad_s, lag_s): (f64, f64),
+    s0: f64,
+    end_s_m: f64,
+    band_m: f64,
+) -> Option<f64> {
+    let h = 1e-3;
+    let alpha = 1.0 - (-h / lag_s).exp();
+    let (mut reff, mut wheel) = (wheel_rad, wheel_rad);
+    let mut s_hint = s0;
+    let mut d = 0.0;
+    while d < 600.0 {
+        reff -= reff.clamp(-rate_rad_s * h, rate_rad_s * h);
+        wheel += (reff - wheel) * alpha;
+        let k = (wheel / 14.7).tan() / 2.79;
+        let ds = speed_m_s.max(0.5) * h;
+        x += ds * yaw.cos();
+        y += ds * yaw.sin();
+        yaw += k * ds;
+        d += ds;
+        let p = track.expert().project(x, y, Some((s_hint, 8.0)));
+        s_hint = p.s_m;
+        if p.s_m >= end_s_m {
+            return None;
+        }
+        if p.offset_m.abs() > band_m {
+            return Some(p.s_m);
+        }
+    }
+    None
+}
+
+#[test]
+fn a_constant_zero_model_intervenes_where_the_geometry_says() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let s = scenario(dir.path(), "zero", "model: {oracle: {gain: 0.0}}\n");
+    let (prep, o) = run(&s, &dir.path().join("out"));
+    let rec = &o.record;
+    let band = prep.scenario.driver.takeover_offset_m;
+    let sim = e2e_steer::pacmod::SimParams::default();
+    let rate = prep
+        .params
+        .pacmod
+        .rotation_rate_rad_s
+        .min(sim.actuator_max_rate_rad_s);
+    // every autonomous stretch starts at an enable edge: predict its end
+    let mut predicted = Vec::new();
+    for e in &rec.events {
+        if let RunEvent::SteeringEnabled {
+            t_ns,
+            leg,
+            enabled: true,
+            ..
+        } = e
+        {
+            let Some(x) = rec.samples.iter().find(|x| x.t_ns >= *t_ns) else {
+                continue;
+            };
+            let track = &prep.legs[*leg].0;
+            let exit = zero_steer_exit(
+                track,
+                (x.x_m, x.y_m, x.yaw_rad),
+                (x.wheel_rad, x.speed_m_s),
+                (rate, sim.actuator_lag_s),
+                x.s_m,
+                track.end_s_m(),
+                band,
+            );
+            if let Some(s_exit) = exit {
+                predicted.push((*leg, s_exit, x.s_m));
+            }
+        }
+    }
+    let takeovers: Vec<(usize, f64)> = rec
+        .events
+        .iter()
+        .filter_map(|e| match e {
+            RunEvent::Takeover { leg, s_m, .. } => Some((*leg, *s_m)),
+            _ => None,
+        })
+        .collect();
+    assert!(predicted.len() >= 4, "the road has curves: {predicted:?}");
+    assert_eq!(
+        takeovers.len(),
+        predicted.len(),
+        "takeovers {takeovers:?} vs predicted {predicted:?}"
+    );
+    for ((leg, s), (pleg, ps, from)) in takeovers.iter().zip(&predicted) {
+        assert_eq!(
+            leg, pleg,
+            "takeovers {takeovers:?} vs predicted {predicted:?}"
+        );
+        // the driver looks every 10 ms and the engage pose is the next
+        // camera sample's; a long, grazing exit magnifies a small heading
+        // difference: 4 m or a fifth of the distance from the engage
+        let tol = (0.2 * (ps - from)).max(4.0);
+        assert!(
+            (s - ps).abs() < tol,
+            "takeover at {s} m, predicted {ps} m (engaged at {from} m)"
+        );
+    }
+    let m = metrics(&prep, rec);
+    assert_eq!(m.interventions as usize, predicted.len(), "{m:?}");
+    assert_eq!(m.disengagements as usize, predicted.len());
+    for (_, cause) in interventions(rec) {
+        assert_eq!(cause, "steering");
+    }
+}
+
+/// The PACMod's steering actuator as SimParams documents it: toward the
+/// command at `rate_rad_s`, then a first-order lag `lag_s`; sampled every
+/// 33 ms while engaged; the whiteness of that, deg/s.
+fn predicted_w_eff(rec: &RunRecord, rate_rad_s: f64, lag_s: f64) -> f64 {
+    let cmds = &rec.commands;
+    let (mut sum, mut n) = (0.0, 0u64);
+    let mut i = 0;
+    while i < cmds.len() {
+        // one engaged stretch
+        if !cmds[i].engaged {
+            i += 1;
+            continue;
+        }
+        let mut j = i;
+        while j + 1 < cmds.len()
+            && cmds[j + 1].engaged
+            && cmds[j + 1].t_ns - cmds[j].t_ns < 500_000_000
+        {
+            j += 1;
+        }
+        let (t0, t1) = (cmds[i].t_ns, cmds[j].t_ns);
+        let (mut reff, mut wheel) = (cmds[i].setpoint_rad, cmds[i].setpoint_rad);
+        let mut k = i;
+        let mut last: Option<f64> = None;
+        let h = 1e-3;
+        let alpha = 1.0 - (-h / lag_s).exp();
+        let mut t = t0;
+        let mut next_sample = t0;
+        while t <= t1 {
+            while k < j && cmds[k + 1].t_ns <= t {
+                k += 1;
+            }
+            let target = cmds[k].setpoint_rad;
+            let step = rate_rad_s * h;
+            reff += (target - reff).clamp(-step, step);
+            wheel += (reff - wheel) * alpha;
+            if t >= next_sample {
+                if let Some(prev) = last {
+                    let d = (wheel - prev).to_degrees() / 0.033;
+                    sum += d * d;
+                    n += 1;
+                }
+                last = Some(wheel);
+                next_sample += 33_000_000;
+            }
+            t += 1_000_000;
+        }
+        i = j + 1;
+    }
+    (sum / n.max(1) as f64).sqrt()
+}
+
+#[test]
+fn white_noise_raises_w_cmd_and_w_eff_as_the_actuator_predicts() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let sigma = 0.05;
+    let clean = scenario(dir.path(), "clean", "model: {oracle: {gain: 1.0}}\n");
+    let noisy = scenario(
+        dir.path(),
+        "noisy",
+        &format!("model: {{oracle: {{gain: 1.0, noise_rad: {sigma}, noise_seed: 5}}}}\n"),
+    );
+    let (pc, oc) = run(&clean, &dir.path().join("clean"));
+    let (pn, on) = run(&noisy, &dir.path().join("noisy"));
+    let mc = metrics(&pc, &oc.record);
+    let mn = metrics(&pn, &on.record);
+    let (wc, wn) = (mc.w_cmd_deg_s.unwrap_or(0.0), mn.w_cmd_deg_s.unwrap_or(0.0));
+    // independent noise on consecutive estimates: differences of variance
+    // 2 sigma^2, one per inference period
+    let rate_hz = pn.params.node.inference_rate_hz;
+    let w_noise = (2f64.sqrt() * sigma * rate_hz).to_degrees();
+    let want = (wc * wc + w_noise * w_noise).sqrt();
+    assert!(
+        (wn / want - 1.0).abs() < 0.15,
+        "W_cmd noisy {wn}, clean {wc}, predicted {want}"
+    );
+    // W_eff: the commands through the actuator model
+    let sim = e2e_steer::pacmod::SimParams::default();
+    let rate = pn
+        .params
+        .pacmod
+        .rotation_rate_rad_s
+        .min(sim.actuator_max_rate_rad_s);
+    for (m, rec, name) in [(&mc, &oc.record, "clean"), (&mn, &on.record, "noisy")] {
+        let got = m.w_eff_deg_s.unwrap_or(0.0);
+        let pred = predicted_w_eff(rec, rate, sim.actuator_lag_s);
+        assert!(
+            (got / pred - 1.0).abs() < 0.15,
+            "{name}: W_eff {got}, actuator model {pred}"
+        );
+    }
+    let weff_ratio = mn.w_eff_deg_s.unwrap_or(0.0) / mc.w_eff_deg_s.unwrap_or(1.0);
+    assert!(weff_ratio > 1.3, "noise reaches the wheels: x{weff_ratio}");
+    assert!(
+        weff_ratio < wn / wc,
+        "the actuator filters: W_eff x{weff_ratio}, W_cmd x{}",
+        wn / wc
+    );
+    assert_eq!(mn.interventions, 0, "{mn:?}");
+}
+
+#[test]
+fn a_driver_torque_is_one_intervention_the_node_detects() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let at_s = 20.0;
+    let s = scenario(
+        dir.path(),
+        "torque",
+        &format!(
+            "model: {{oracle: {{gain: 1.0}}}}\n\
+             faults:\n  - {{at_s: {at_s}, kind: driver_torque, raw: 4.0, duration_s: 0.4}}\n"
+        ),
+    );
+    let (prep, o) = run(&s, &dir.path().join("out"));
+    let rec = &o.record;
+    let iv = interventions(rec);
+    assert_eq!(iv.len(), 1, "{iv:?}");
+    let (t, cause) = &iv[0];
+    assert_eq!(cause, "steering");
+    let at_ns = T0_NS + (at_s * 1e9) as u64;
+    assert!(
+        *t >= at_ns && *t < at_ns + 300_000_000,
+        "intervention {} ms after the torque",
+        (*t as f64 - at_ns as f64) * 1e-6
+    );
+    let m = metrics(&prep, rec);
+    assert_eq!(m.interventions, 1);
+    assert_eq!(m.disengagements, 1);
+    assert_eq!(m.takeovers, 0, "the driver model itself saw no need");
+    // and the car was given back: autonomous again after the re-engage
+    assert!(m.autonomous_share.unwrap_or(0.0) > 0.9, "{m:?}");
+}
+
+#[test]
+fn vista_counts_a_crash_when_the_offset_first_exceeds_2_m_and_restarts_2_s_on() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let s = scenario(
+        dir.path(),
+        "vista",
+        "protocol: vista\nmodel: {oracle: {gain: 0.0}}\n",
+    );
+    let (prep, o) = run(&s, &dir.path().join("out"));
+    let rec = &o.record;
+    let lim = prep.scenario.vista.crash_offset_m;
+    let skip_s = prep.scenario.vista.skip_s;
+    let mut crashes = 0;
+    let mut stretch_from = 0u64;
+    let mut last_leg = usize::MAX;
+    for e in &rec.events {
+        match e {
+            RunEvent::LegStart { t_ns, leg, .. } => {
+                stretch_from = *t_ns;
+                last_leg = *leg;
+            }
+            RunEvent::Crash {
+                t_ns,
+                leg,
+                offset_m,
+                ..
+            } => {
+                crashes += 1;
+                assert_eq!(*leg, last_leg);
+                // the first excess: just over the limit, and no sample of
+                // the stretch before it over
+                assert!(
+                    offset_m.abs() > lim && offset_m.abs() < lim + 0.02,
+                    "{offset_m}"
+                );
+                for x in rec
+                    .samples
+                    .iter()
+                    .filter(|x| x.t_ns >= stretch_from && x.t_ns < *t_ns)
+                {
+                    assert!(x.offset_m.abs() <= lim, "{x:?} before the crash at {t_ns}");
+                }
+            }
+            RunEvent::Restart {
+                t_ns,
+                leg,
+                from_s_m,
+                to_s_m,
+            } => {
+                // 2 s of the expert's driving from the crash
+                let track = &prep.legs[*leg].0;
+                let mut s = *from_s_m;
+                let h = 1e-3;
+                for _ in 0..(skip_s / h).round() as usize {
+                    s += track.expert_speed_m_s(s) * h;
+                }
+                let s = s.min(track.end_s_m());
+                assert!(
+                    (to_s_m - s).abs() < 0.5,
+                    "restart at {to_s_m}, expected {s}"
+                );
+                assert!(
+                    to_s_m - from_s_m > 5.0 || *to_s_m >= track.end_s_m(),
+                    "restart {from_s_m} -> {to_s_m}"
+                );
+                // the next world sample is there, on the line
+                let next = rec.samples.iter().find(|x| x.t_ns > *t_ns);
+                if let Some(x) = next.filter(|x| x.leg == *leg && *to_s_m < track.end_s_m()) {
+                    assert!(x.offset_m.abs() < 0.3, "{x:?}");
+                    assert!(
+                        x.s_m >= *to_s_m && x.s_m < to_s_m + 1.0,
+                        "{} after a restart to {to_s_m}",
+                        x.s_m
+                    );
+                }
+                stretch_from = *t_ns;
+            }
+            _ => {}
+        }
+    }
+    assert!(crashes >= 4, "a car that never steers crashes: {crashes}");
+    let m = metrics(&prep, rec);
+    assert_eq!(m.crashes, crashes);
+    assert_eq!(m.interventions, 0, "no driver in VISTA: {m:?}");
+}
+
+/// The network scenario: 2 x 200 m, 960x604 camera, the bundled
+/// seeded-random regression model.
+fn network_scenario(dir: &Path) -> PathBuf {
+    let params = repo().join("tests/data/hil/small-camera.yaml");
+    let text = format!(
+        "name: network\n\
+         track:\n  generator: {{seed: 4, length_m: 200, style: gravel, lane_width_m: 4.0, side_roads: 1}}\n\
+         directions: [forward, reverse]\n\
+         node_params: {}\n\
+         camera: {{width_px: 960, height_px: 604, render: half}}\n\
+         outputs: {{plots: true, mcap_camera_hz: 1.0}}\n",
+        params.display()
+    );
+    let path = dir.join("network.yaml");
+    std::fs::write(&path, text).expect("write scenario");
+    path
+}
+
+fn run_binary(scenario: &Path, out: &Path) -> String {
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_e2e-steer"))
+        .args(["hil", "--fast", "--quiet", "--scenario"])
+        .arg(scenario)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .expect("run e2e-steer hil");
+    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        o.status.success(),
+        "hil failed: {stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    stdout
+}
+
+#[test]
+fn the_bundled_network_is_scored_badly_and_runs_are_byte_identical() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let s = network_scenario(dir.path());
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    let out = run_binary(&s, &a);
+    assert!(out.contains("interventions"), "summary table: {out}");
+    run_binary(&s, &b);
+    // every output but the wall-clock timing, byte for byte
+    let mut names: Vec<String> = std::fs::read_dir(&a)
+        .expect("out dir")
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    for want in [
+        "metrics.json",
+        "events.json",
+        "frames.csv",
+        "can_tx.log",
+        "outputs.mcap",
+        "track_map.png",
+        "offset.png",
+        "steering.png",
+    ] {
+        assert!(names.iter().any(|n| n == want), "{want} missing: {names:?}");
+    }
+    for n in names.iter().filter(|n| *n != "timing.json") {
+        let (x, y) = (
+            std::fs::read(a.join(n)).expect("read a"),
+            std::fs::read(b.join(n)).expect("read b"),
+        );
+        assert!(x == y, "{n} differs between two runs");
+    }
+    // scored badly: the safety driver had to take over, and every takeover
+    // is an intervention the node itself reported
+    let ev: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(a.join("events.json")).expect("events"))
+            .expect("events.json");
+    let ev = ev.as_array().expect("array");
+    let times = |kind: &str| -> Vec<u64> {
+        ev.iter()
+            .filter(|e| e["event"] == kind)
+            .filter_map(|e| e["t_ns"].as_u64())
+            .collect()
+    };
+    let (takeovers, ivs) = (times("takeover"), times("intervention"));
+    assert!(takeovers.len() >= 2, "an untrained network: {takeovers:?}");
+    assert_eq!(takeovers.len(), ivs.len(), "{takeovers:?} vs {ivs:?}");
+    for (t, i) in takeovers.iter().zip(&ivs) {
+        assert!(
+            *i >= *t && *i - *t < 200_000_000,
+            "takeover {t}, intervention {i}"
+        );
+    }
+    let m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(a.join("metrics.json")).expect("metrics"))
+            .expect("metrics.json");
+    let share = m["total"]["autonomous_share"].as_f64().unwrap_or(1.0);
+    assert!(share < 0.8, "autonomous share {share}");
+    assert_eq!(m["total"]["interventions"].as_u64(), Some(ivs.len() as u64));
+}
