@@ -284,3 +284,132 @@ impl SimCamera {
         &self.rgb
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::generator::{generate, GeneratorOptions};
+    use crate::sim::track::Direction;
+
+    fn small(render: RenderMode) -> CameraParams {
+        CameraParams {
+            width_px: 480,
+            height_px: 302,
+            render,
+            sensor_noise: 0.0,
+            ..CameraParams::default()
+        }
+    }
+
+    /// The mean column of the road (grey: green not above red) in `row`.
+    fn road_centroid(rgb: &[u8], width: usize, row: usize) -> f64 {
+        let (mut sum, mut n) = (0.0, 0.0);
+        for c in 0..width {
+            let p = &rgb[(row * width + c) * 3..][..3];
+            let (r, g) = (f64::from(p[0]), f64::from(p[1]));
+            if g < r + 8.0 {
+                sum += c as f64;
+                n += 1.0;
+            }
+        }
+        assert!(n > 0.0, "no road in row {row}");
+        sum / n
+    }
+
+    #[test]
+    fn the_road_moves_in_the_image_with_the_pose_and_the_jpeg_is_the_cameras() {
+        let road = generate(&GeneratorOptions {
+            length_m: 300.0,
+            ..Default::default()
+        })
+        .unwrap();
+        let track = road.track(Direction::Forward).unwrap();
+        // the start is a straight
+        let s = track.start_s_m() + 10.0;
+        let p = track.expert().at(s);
+        let pose = |offset_m: f64, dyaw: f64| {
+            let (sn, cs) = p.heading_rad.sin_cos();
+            Pose {
+                x_m: p.x_m - offset_m * sn,
+                y_m: p.y_m + offset_m * cs,
+                yaw_rad: p.heading_rad + dyaw,
+            }
+        };
+        let params = small(RenderMode::Full);
+        let mut cam = SimCamera::new(&params).unwrap();
+        // a row in the lower part of the node's crop (rows 520..864 of 1208)
+        let row = 820 * params.height_px / 1208;
+        let w = params.width_px;
+        let centred = road_centroid(cam.render(&track, &pose(0.0, 0.0), s, 0), w, row);
+        assert!(
+            (centred - w as f64 / 2.0).abs() < 0.05 * w as f64,
+            "{centred}"
+        );
+        // left of the line: the road is to the right; yawed left: too
+        let left = road_centroid(cam.render(&track, &pose(1.0, 0.0), s, 0), w, row);
+        let right = road_centroid(cam.render(&track, &pose(-1.0, 0.0), s, 0), w, row);
+        let yawed = road_centroid(cam.render(&track, &pose(0.0, 0.1), s, 0), w, row);
+        assert!(
+            left > centred + 10.0 && right < centred - 10.0,
+            "{left} {centred} {right}"
+        );
+        assert!(
+            (left - centred + right - centred).abs() < 5.0,
+            "symmetric: {left} {right}"
+        );
+        assert!(yawed > centred + 10.0, "{yawed}");
+        // the same inputs give the same bytes; the JPEG is 4:2:0 at the size
+        let a = cam
+            .capture_jpeg(&track, &pose(0.3, 0.0), s, 7)
+            .unwrap()
+            .to_vec();
+        let b = cam
+            .capture_jpeg(&track, &pose(0.3, 0.0), s, 7)
+            .unwrap()
+            .to_vec();
+        assert_eq!(a, b);
+        let h = turbojpeg::read_header(&a).unwrap();
+        assert_eq!((h.width, h.height), (params.width_px, params.height_px));
+        assert_eq!(h.subsamp, turbojpeg::Subsamp::Sub2x2);
+    }
+
+    #[test]
+    fn crop_mode_renders_the_crop_like_full_and_nothing_outside() {
+        let road = generate(&GeneratorOptions {
+            length_m: 300.0,
+            ..Default::default()
+        })
+        .unwrap();
+        let track = road.track(Direction::Reverse).unwrap();
+        let s = track.start_s_m() + 30.0;
+        let p = track.expert().at(s);
+        let pose = Pose {
+            x_m: p.x_m,
+            y_m: p.y_m,
+            yaw_rad: p.heading_rad,
+        };
+        let full_p = small(RenderMode::Full);
+        let crop_p = small(RenderMode::Crop);
+        let full = SimCamera::new(&full_p)
+            .unwrap()
+            .render(&track, &pose, s, 3)
+            .to_vec();
+        let crop = SimCamera::new(&crop_p)
+            .unwrap()
+            .render(&track, &pose, s, 3)
+            .to_vec();
+        let win = crop_p.crop_window();
+        let w = crop_p.width_px;
+        let px = |v: &[u8], r: usize, c: usize| v[(r * w + c) * 3..][..3].to_vec();
+        let (r_in, c_in) = (
+            (win.rows.start + win.rows.end) / 2,
+            (win.cols.start + win.cols.end) / 2,
+        );
+        assert_eq!(px(&full, r_in, c_in), px(&crop, r_in, c_in));
+        // outside the crop: the window's grey
+        let grey = vec![crate::synth::WINDOW_FILL; 3];
+        assert_eq!(px(&crop, 2, 2), grey);
+        assert_eq!(px(&crop, crop_p.height_px - 3, w - 3), grey);
+        assert_ne!(px(&full, 2, 2), px(&full, crop_p.height_px - 3, w - 3));
+    }
+}

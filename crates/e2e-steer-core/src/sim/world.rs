@@ -808,4 +808,98 @@ mod tests {
             }
         }
     }
+
+    /// Runs a world without a node for `until_ns`, collecting its outputs.
+    fn drive_alone(w: &mut HilWorld, until_ns: u64) -> Vec<WorldOutput> {
+        let mut outs = Vec::new();
+        let mut t = 0;
+        while !w.finished() {
+            t = w.next_deadline().unwrap_or(t + STEP_NS).max(t + 1);
+            if t >= until_ns {
+                break;
+            }
+            w.handle_timeout(t);
+            while w.poll_transmit(t).is_some() {}
+            while let Some(o) = w.poll_output() {
+                outs.push(o);
+            }
+        }
+        outs
+    }
+
+    #[test]
+    fn the_camera_poses_and_faults_keep_their_schedule_and_the_human_keeps_the_lane() {
+        let road = generate(&GeneratorOptions {
+            length_m: 400.0,
+            ..Default::default()
+        })
+        .unwrap();
+        let track = road.track(Direction::Reverse).unwrap();
+        let p = WorldParams {
+            faults: vec![
+                FaultEvent {
+                    at_s: 2.0,
+                    kind: FaultKind::CameraStall { duration_s: 1.0 },
+                },
+                FaultEvent {
+                    at_s: 5.0,
+                    kind: FaultKind::CorruptFrames { count: 3 },
+                },
+            ],
+            // the driver drives by hand all the while (no node to engage)
+            first_engage_s: 100.0,
+            ..WorldParams::default()
+        };
+        let mut w = HilWorld::new(p, vec![(track, 0)], 0);
+        let outs = drive_alone(&mut w, 10_000_000_000);
+        let caps: Vec<&Capture> = outs
+            .iter()
+            .filter_map(|o| match o {
+                WorldOutput::Capture(c) => Some(c),
+                _ => None,
+            })
+            .collect();
+        let poses = outs
+            .iter()
+            .filter(|o| matches!(o, WorldOutput::Pose { .. }))
+            .count();
+        // 30 Hz for 10 s, less the 1 s stall; poses at 50 Hz
+        let period = WorldParams::default().camera_period_ns;
+        let n_in = |a: u64, b: u64| {
+            (0..400u64)
+                .filter(|k| (a..b).contains(&(k * period)))
+                .count()
+        };
+        let rec = w.record();
+        assert_eq!(rec.samples.len(), n_in(0, 10_000_000_000));
+        assert_eq!(
+            rec.drops.stalled as usize,
+            n_in(2_000_000_000, 3_000_000_000)
+        );
+        assert_eq!(rec.drops.stalled, 30);
+        assert_eq!(caps.len(), rec.samples.len() - 30);
+        assert!((499..=501).contains(&poses), "{poses}");
+        assert!(caps
+            .iter()
+            .all(|c| c.t_ns < 2_000_000_000 || c.t_ns >= 3_000_000_000));
+        let corrupt: Vec<u64> = caps.iter().filter(|c| c.corrupt).map(|c| c.frame).collect();
+        assert_eq!(corrupt.len(), 3);
+        assert!(caps.windows(2).all(|p| p[1].frame > p[0].frame));
+        // by hand: the human holds the line at the expert's speed share
+        assert!(!outs.iter().any(|o| matches!(o, WorldOutput::Engage(true))));
+        assert!(rec.samples.iter().all(|x| !x.autonomous));
+        let worst = rec
+            .samples
+            .iter()
+            .map(|x| x.offset_m.abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 0.5, "the human drifts {worst} m");
+        let last = rec.samples.last().unwrap();
+        assert!(
+            (last.speed_m_s - 0.8 * last.expert_speed_m_s).abs() < 1.0,
+            "{} m/s vs 0.8 x {}",
+            last.speed_m_s,
+            last.expert_speed_m_s
+        );
+    }
 }
