@@ -299,12 +299,18 @@ fn steering_plot(path: &Path, rec: &RunRecord, model: &str, text: bool) -> Resul
     let t0 = rec.start_ns;
     let secs = |t: u64| t.saturating_sub(t0) as f64 * 1e-9;
     let fw = |wheel: f64| (wheel / STEERING_RATIO).to_degrees();
-    let cmd: Vec<(f64, f64)> = rec
-        .commands
-        .iter()
-        .filter(|c| c.engaged)
-        .map(|c| (secs(c.t_ns), fw(c.setpoint_rad)))
-        .collect();
+    // the commands while engaged, one line per engaged stretch
+    let mut cmd: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+    for c in &rec.commands {
+        if c.engaged {
+            if let Some(seg) = cmd.last_mut() {
+                seg.push((secs(c.t_ns), fw(c.setpoint_rad)));
+            }
+        } else if cmd.last().is_some_and(|s| !s.is_empty()) {
+            cmd.push(Vec::new());
+        }
+    }
+    cmd.retain(|s| !s.is_empty());
     let eff: Vec<(f64, f64)> = rec
         .reports
         .iter()
@@ -317,7 +323,7 @@ fn steering_plot(path: &Path, rec: &RunRecord, model: &str, text: bool) -> Resul
         .collect();
     let t_max = secs(rec.end_ns).max(1.0);
     let (mut lo, mut hi) = (-5.0f64, 5.0f64);
-    for (_, v) in cmd.iter().chain(&eff).chain(&exp) {
+    for (_, v) in cmd.iter().flatten().chain(&eff).chain(&exp) {
         lo = lo.min(*v);
         hi = hi.max(*v);
     }
@@ -347,21 +353,24 @@ fn steering_plot(path: &Path, rec: &RunRecord, model: &str, text: bool) -> Resul
                 .map_err(err("steering"))?;
         }
         let series = [
-            ("expert", exp, BLACK.stroke_width(1)),
-            ("front wheels (STEERING_RPT)", eff, BLUE.stroke_width(2)),
+            ("expert", vec![exp], BLACK.stroke_width(1)),
+            (
+                "front wheels (STEERING_RPT)",
+                vec![eff],
+                BLUE.stroke_width(2),
+            ),
             ("commanded (engaged)", cmd, RED.stroke_width(1)),
         ];
-        for (name, s, style) in series {
-            if s.is_empty() {
-                continue;
-            }
-            let drawn = chart
-                .draw_series(LineSeries::new(s, style))
-                .map_err(err("steering"))?;
-            if text {
-                drawn
-                    .label(name)
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+        for (name, segments, style) in series {
+            for (i, s) in segments.into_iter().filter(|s| !s.is_empty()).enumerate() {
+                let drawn = chart
+                    .draw_series(LineSeries::new(s, style))
+                    .map_err(err("steering"))?;
+                if text && i == 0 {
+                    drawn
+                        .label(name)
+                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+                }
             }
         }
         if text {
