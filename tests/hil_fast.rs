@@ -529,3 +529,27 @@ fn the_bundled_network_is_scored_badly_and_runs_are_byte_identical() {
     assert!(share < 0.8, "autonomous share {share}");
     assert_eq!(m["total"]["interventions"].as_u64(), Some(ivs.len() as u64));
 }
+
+#[test]
+fn compare_scores_each_parameters_file_under_both_protocols() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let s = scenario(dir.path(), "cmp", "model: {oracle: {gain: 1.0}}\n");
+    let params = repo().join("launch-configs/hil.yaml");
+    let out = dir.path().join("cmp-out");
+    let rows =
+        e2e_steer::hil::compare::run_compare(&s, &[params.clone(), params], true, &out, true)
+            .expect("compare");
+    assert_eq!(rows.len(), 2);
+    assert_ne!(rows[0].model, rows[1].model, "two columns of one name");
+    for r in &rows {
+        let (d, v) = (
+            r.driver.as_ref().expect("driver"),
+            r.vista.as_ref().expect("vista"),
+        );
+        assert_eq!((d.interventions, v.crashes), (0, 0), "{}", r.model);
+        assert!(d.w_cmd_deg_s.is_some() && v.w_cmd_deg_s.is_some());
+    }
+    let table = std::fs::read_to_string(out.join("compare.md")).expect("compare.md");
+    assert_eq!(table.lines().count(), 4, "{table}");
+    assert!(out.join(&rows[1].model).join("vista/metrics.json").exists());
+}
