@@ -29,7 +29,15 @@ pub enum RenderMode {
     /// Only the node's crop (full resolution inside, grey outside): the
     /// cheap mode. The model sees the same pixels as `full`.
     Crop,
+    /// Only the node's crop, rendered at a quarter of the resolution in
+    /// each axis (the model's input is a fifth of the crop) and replicated
+    /// 4x4 into the window, grey outside: the cheapest mode. The model
+    /// sees about the pixels it would at its own resolution, blockier.
+    CropLow,
 }
+
+/// `crop_low`: the resolution divisor.
+pub const CROP_LOW_FACTOR: usize = 4;
 
 /// Camera settings (the scenario's `camera:`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -184,6 +192,30 @@ pub fn road_view(
     view.frame_seed = frame_seed;
 }
 
+/// `crop_low`: the small frame's window replicated into `out` (`w` x `h`
+/// RGB8), each small pixel a 4x4 block; grey outside the window.
+fn replicate(low: &LowRes, w: usize, h: usize, out: &mut [u8]) {
+    let k = CROP_LOW_FACTOR;
+    let sw = low.renderer.camera().width_px;
+    let sh = low.renderer.camera().height_px;
+    let win = &low.out_window;
+    for v in 0..h {
+        let row = &mut out[v * w * 3..(v + 1) * w * 3];
+        if !win.rows.contains(&v) {
+            row.fill(crate::synth::WINDOW_FILL);
+            continue;
+        }
+        row[..win.cols.start * 3].fill(crate::synth::WINDOW_FILL);
+        row[win.cols.end * 3..].fill(crate::synth::WINDOW_FILL);
+        let sv = (v / k).min(sh.saturating_sub(1));
+        let src = &low.buf[sv * sw * 3..(sv + 1) * sw * 3];
+        for u in win.cols.clone() {
+            let su = (u / k).min(sw.saturating_sub(1));
+            row[u * 3..u * 3 + 3].copy_from_slice(&src[su * 3..su * 3 + 3]);
+        }
+    }
+}
+
 /// Renderer + JPEG encoder with their buffers (allocated once).
 pub struct SimCamera {
     params: CameraParams,
@@ -194,6 +226,16 @@ pub struct SimCamera {
     jpeg: Vec<u8>,
     jpeg_len: usize,
     compressor: turbojpeg::Compressor,
+    low: Option<LowRes>,
+}
+
+/// `crop_low`: the small renderer, its frame and window.
+struct LowRes {
+    renderer: Renderer,
+    buf: Vec<u8>,
+    window: Window,
+    /// The output window (full size).
+    out_window: Window,
 }
 
 impl SimCamera {
@@ -207,10 +249,31 @@ impl SimCamera {
             sensor_noise: params.sensor_noise,
         };
         let (renderer, window) = match params.render {
-            RenderMode::Full => (Renderer::new(cam, style), None),
+            RenderMode::Full | RenderMode::CropLow => (Renderer::new(cam, style), None),
             RenderMode::Half => (Renderer::half_res(cam, style), None),
             RenderMode::Crop => (Renderer::new(cam, style), Some(params.crop_window())),
         };
+        let low = (params.render == RenderMode::CropLow).then(|| {
+            let k = CROP_LOW_FACTOR;
+            let small = CameraModel {
+                height_m: cam.height_m,
+                ..CameraModel::with_size(params.width_px / k, params.height_px / k)
+            };
+            let out_window = params.crop_window();
+            let window = Window {
+                rows: out_window.rows.start / k
+                    ..out_window.rows.end.div_ceil(k).min(small.height_px),
+                cols: out_window.cols.start / k
+                    ..out_window.cols.end.div_ceil(k).min(small.width_px),
+            };
+            let renderer = Renderer::new(small, style);
+            LowRes {
+                buf: vec![0; renderer.frame_len()],
+                renderer,
+                window,
+                out_window,
+            }
+        });
         let mut compressor = turbojpeg::Compressor::new()?;
         compressor.set_quality(params.jpeg_quality)?;
         compressor.set_subsamp(turbojpeg::Subsamp::Sub2x2)?;
@@ -232,6 +295,7 @@ impl SimCamera {
             jpeg: vec![0; cap],
             jpeg_len: 0,
             compressor,
+            low,
         })
     }
 
@@ -249,8 +313,19 @@ impl SimCamera {
             frame_seed,
             &mut self.view,
         );
-        self.renderer
-            .render_view(&self.view, &mut self.rgb, self.window.as_ref());
+        match self.low.as_mut() {
+            Some(low) => {
+                low.renderer
+                    .render_view(&self.view, &mut low.buf, Some(&low.window));
+                let w = self.params.width_px;
+                let h = self.params.height_px;
+                replicate(low, w, h, &mut self.rgb);
+            }
+            None => {
+                self.renderer
+                    .render_view(&self.view, &mut self.rgb, self.window.as_ref());
+            }
+        }
         &self.rgb
     }
 
@@ -411,5 +486,62 @@ mod tests {
         assert_eq!(px(&crop, 2, 2), grey);
         assert_eq!(px(&crop, crop_p.height_px - 3, w - 3), grey);
         assert_ne!(px(&full, 2, 2), px(&full, crop_p.height_px - 3, w - 3));
+    }
+
+    #[test]
+    fn crop_low_is_the_crop_at_a_quarter_resolution() {
+        let road = generate(&GeneratorOptions {
+            length_m: 300.0,
+            ..Default::default()
+        })
+        .unwrap();
+        let track = road.track(Direction::Forward).unwrap();
+        let s = track.start_s_m() + 20.0;
+        let p = track.expert().at(s);
+        let pose = Pose {
+            x_m: p.x_m,
+            y_m: p.y_m + 0.5,
+            yaw_rad: p.heading_rad,
+        };
+        let full_p = small(RenderMode::Full);
+        let low_p = small(RenderMode::CropLow);
+        let full = SimCamera::new(&full_p)
+            .unwrap()
+            .render(&track, &pose, s, 1)
+            .to_vec();
+        let low = SimCamera::new(&low_p)
+            .unwrap()
+            .render(&track, &pose, s, 1)
+            .to_vec();
+        let win = low_p.crop_window();
+        let w = low_p.width_px;
+        let (mut diff, mut n) = (0.0, 0.0);
+        for r in win.rows.clone() {
+            for c in win.cols.clone() {
+                for k in 0..3 {
+                    let i = (r * w + c) * 3 + k;
+                    diff += (f64::from(full[i]) - f64::from(low[i])).abs();
+                    n += 1.0;
+                }
+            }
+        }
+        // the same scene, blockier: a small mean difference
+        assert!(diff / n < 12.0, "mean |full - crop_low| {}", diff / n);
+        assert!(diff > 0.0);
+        let row = 820 * low_p.height_px / 1208;
+        // (the grey outside the window would count as road: inside only)
+        let inside = |v: &[u8]| -> Vec<u8> {
+            // green (not road) outside
+            let mut o: Vec<u8> = [0u8, 255, 0].repeat(w);
+            o[win.cols.start * 3..win.cols.end * 3]
+                .copy_from_slice(&v[(row * w + win.cols.start) * 3..(row * w + win.cols.end) * 3]);
+            o
+        };
+        let (a, b) = (
+            road_centroid(&inside(&full), w, 0),
+            road_centroid(&inside(&low), w, 0),
+        );
+        assert!((a - b).abs() < 3.0, "road at column {a} vs {b}");
+        assert_eq!(low[..3], [crate::synth::WINDOW_FILL; 3]);
     }
 }
