@@ -553,3 +553,47 @@ fn compare_scores_each_parameters_file_under_both_protocols() {
     assert_eq!(table.lines().count(), 4, "{table}");
     assert!(out.join(&rows[1].model).join("vista/metrics.json").exists());
 }
+
+#[test]
+fn a_camera_stall_is_a_disengagement_of_the_node_not_an_intervention() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let at_s = 15.0;
+    let s = scenario(
+        dir.path(),
+        "stall",
+        &format!(
+            "model: {{oracle: {{gain: 1.0}}}}\n\
+             faults:\n  - {{at_s: {at_s}, kind: camera_stall, duration_s: 1.0}}\n"
+        ),
+    );
+    let (prep, o) = run(&s, &dir.path().join("out"));
+    let rec = &o.record;
+    let at_ns = T0_NS + (at_s * 1e9) as u64;
+    let node_off: Vec<u64> = rec
+        .events
+        .iter()
+        .filter_map(|e| match e {
+            RunEvent::NodeDisengage { t_ns, cause } if !cause.contains("Operator") => Some(*t_ns),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(node_off.len(), 1, "{:?}", rec.events);
+    assert!(
+        rec.events.iter().any(|e| matches!(e, RunEvent::NodeDisengage { cause, .. } if cause.contains("CameraTimeout"))),
+        "{:?}",
+        rec.events
+    );
+    // the node's camera timeout (camera_timeout_ms after the last frame)
+    let timeout_ns = (prep.params.node.camera_timeout_ms * 1e6) as u64;
+    let after = node_off[0] - at_ns;
+    assert!(
+        after >= timeout_ns - 40_000_000 && after <= timeout_ns + 40_000_000,
+        "disengaged {} ms into the stall",
+        after as f64 * 1e-6
+    );
+    let m = metrics(&prep, rec);
+    assert_eq!(m.interventions, 0, "{m:?}");
+    assert_eq!(m.disengagements, 1);
+    assert!(rec.drops.stalled >= 29, "{:?}", rec.drops);
+    assert!(m.autonomous_share.unwrap_or(0.0) > 0.9, "re-engaged: {m:?}");
+}
