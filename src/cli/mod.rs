@@ -9,6 +9,7 @@ use std::process::ExitCode;
 
 mod can;
 mod dataset;
+mod hil;
 mod pacmod_sim;
 mod replay;
 mod synth;
@@ -18,14 +19,11 @@ mod trajectory;
 #[derive(Parser, Debug)]
 #[command(name = "e2e-steer", version, about = "End-to-end neural steering over PACMod 3", long_about = None)]
 struct Cli {
-    /// Log filter (tracing EnvFilter syntax), e.g. `info` or `e2e_steer=debug`.
-    #[arg(
-        long,
-        global = true,
-        env = "E2E_STEER_LOG",
-        default_value = "info,rustdds=warn,ros2_client=warn"
-    )]
-    log: String,
+    /// Log filter (tracing EnvFilter syntax), e.g. `info` or `e2e_steer=debug`
+    /// [default: info,rustdds=warn,ros2_client=warn; `hil`: error (the run's
+    /// events are in its events.json)].
+    #[arg(long, global = true, env = "E2E_STEER_LOG")]
+    log: Option<String>,
     #[command(subcommand)]
     command: Command,
 }
@@ -56,11 +54,17 @@ enum Command {
     /// Training datasets: export rosbag2 recordings through the node's pre-processing.
     #[command(subcommand)]
     Dataset(dataset::DatasetCommand),
+    /// Hardware-in-the-loop: the node steers a simulated Lexus on a track, scored as in the paper.
+    Hil(Box<hil::HilArgs>),
 }
 
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
-    init_tracing(&cli.log);
+    let default_log = match cli.command {
+        Command::Hil(_) => "error",
+        _ => "info,rustdds=warn,ros2_client=warn",
+    };
+    init_tracing(cli.log.as_deref().unwrap_or(default_log));
     let result: anyhow::Result<()> = match cli.command {
         Command::Info => info(),
         Command::Can(args) => can::run(args),
@@ -72,6 +76,7 @@ pub fn main() -> ExitCode {
         Command::Synth(cmd) => synth::run(cmd),
         Command::Replay(args) => replay::run(*args),
         Command::Dataset(cmd) => dataset::run(cmd),
+        Command::Hil(args) => hil::run(*args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

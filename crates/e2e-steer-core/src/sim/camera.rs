@@ -29,7 +29,15 @@ pub enum RenderMode {
     /// Only the node's crop (full resolution inside, grey outside): the
     /// cheap mode. The model sees the same pixels as `full`.
     Crop,
+    /// Only the node's crop, rendered at a quarter of the resolution in
+    /// each axis (the model's input is a fifth of the crop) and replicated
+    /// 4x4 into the window, grey outside: the cheapest mode. The model
+    /// sees about the pixels it would at its own resolution, blockier.
+    CropLow,
 }
+
+/// `crop_low`: the resolution divisor.
+pub const CROP_LOW_FACTOR: usize = 4;
 
 /// Camera settings (the scenario's `camera:`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -184,6 +192,30 @@ pub fn road_view(
     view.frame_seed = frame_seed;
 }
 
+/// `crop_low`: the small frame's window replicated into `out` (`w` x `h`
+/// RGB8), each small pixel a 4x4 block; grey outside the window.
+fn replicate(low: &LowRes, w: usize, h: usize, out: &mut [u8]) {
+    let k = CROP_LOW_FACTOR;
+    let sw = low.renderer.camera().width_px;
+    let sh = low.renderer.camera().height_px;
+    let win = &low.out_window;
+    for v in 0..h {
+        let row = &mut out[v * w * 3..(v + 1) * w * 3];
+        if !win.rows.contains(&v) {
+            row.fill(crate::synth::WINDOW_FILL);
+            continue;
+        }
+        row[..win.cols.start * 3].fill(crate::synth::WINDOW_FILL);
+        row[win.cols.end * 3..].fill(crate::synth::WINDOW_FILL);
+        let sv = (v / k).min(sh.saturating_sub(1));
+        let src = &low.buf[sv * sw * 3..(sv + 1) * sw * 3];
+        for u in win.cols.clone() {
+            let su = (u / k).min(sw.saturating_sub(1));
+            row[u * 3..u * 3 + 3].copy_from_slice(&src[su * 3..su * 3 + 3]);
+        }
+    }
+}
+
 /// Renderer + JPEG encoder with their buffers (allocated once).
 pub struct SimCamera {
     params: CameraParams,
@@ -194,6 +226,16 @@ pub struct SimCamera {
     jpeg: Vec<u8>,
     jpeg_len: usize,
     compressor: turbojpeg::Compressor,
+    low: Option<LowRes>,
+}
+
+/// `crop_low`: the small renderer, its frame and window.
+struct LowRes {
+    renderer: Renderer,
+    buf: Vec<u8>,
+    window: Window,
+    /// The output window (full size).
+    out_window: Window,
 }
 
 impl SimCamera {
@@ -207,10 +249,31 @@ impl SimCamera {
             sensor_noise: params.sensor_noise,
         };
         let (renderer, window) = match params.render {
-            RenderMode::Full => (Renderer::new(cam, style), None),
+            RenderMode::Full | RenderMode::CropLow => (Renderer::new(cam, style), None),
             RenderMode::Half => (Renderer::half_res(cam, style), None),
             RenderMode::Crop => (Renderer::new(cam, style), Some(params.crop_window())),
         };
+        let low = (params.render == RenderMode::CropLow).then(|| {
+            let k = CROP_LOW_FACTOR;
+            let small = CameraModel {
+                height_m: cam.height_m,
+                ..CameraModel::with_size(params.width_px / k, params.height_px / k)
+            };
+            let out_window = params.crop_window();
+            let window = Window {
+                rows: out_window.rows.start / k
+                    ..out_window.rows.end.div_ceil(k).min(small.height_px),
+                cols: out_window.cols.start / k
+                    ..out_window.cols.end.div_ceil(k).min(small.width_px),
+            };
+            let renderer = Renderer::new(small, style);
+            LowRes {
+                buf: vec![0; renderer.frame_len()],
+                renderer,
+                window,
+                out_window,
+            }
+        });
         let mut compressor = turbojpeg::Compressor::new()?;
         compressor.set_quality(params.jpeg_quality)?;
         compressor.set_subsamp(turbojpeg::Subsamp::Sub2x2)?;
@@ -232,6 +295,7 @@ impl SimCamera {
             jpeg: vec![0; cap],
             jpeg_len: 0,
             compressor,
+            low,
         })
     }
 
@@ -249,8 +313,19 @@ impl SimCamera {
             frame_seed,
             &mut self.view,
         );
-        self.renderer
-            .render_view(&self.view, &mut self.rgb, self.window.as_ref());
+        match self.low.as_mut() {
+            Some(low) => {
+                low.renderer
+                    .render_view(&self.view, &mut low.buf, Some(&low.window));
+                let w = self.params.width_px;
+                let h = self.params.height_px;
+                replicate(low, w, h, &mut self.rgb);
+            }
+            None => {
+                self.renderer
+                    .render_view(&self.view, &mut self.rgb, self.window.as_ref());
+            }
+        }
         &self.rgb
     }
 
@@ -282,5 +357,191 @@ impl SimCamera {
     /// The RGB8 frame rendered last.
     pub fn rgb(&self) -> &[u8] {
         &self.rgb
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::generator::{generate, GeneratorOptions};
+    use crate::sim::track::Direction;
+
+    fn small(render: RenderMode) -> CameraParams {
+        CameraParams {
+            width_px: 480,
+            height_px: 302,
+            render,
+            sensor_noise: 0.0,
+            ..CameraParams::default()
+        }
+    }
+
+    /// The mean column of the road (grey: green not above red) in `row`.
+    fn road_centroid(rgb: &[u8], width: usize, row: usize) -> f64 {
+        let (mut sum, mut n) = (0.0, 0.0);
+        for c in 0..width {
+            let p = &rgb[(row * width + c) * 3..][..3];
+            let (r, g) = (f64::from(p[0]), f64::from(p[1]));
+            if g < r + 8.0 {
+                sum += c as f64;
+                n += 1.0;
+            }
+        }
+        assert!(n > 0.0, "no road in row {row}");
+        sum / n
+    }
+
+    #[test]
+    fn the_road_moves_in_the_image_with_the_pose_and_the_jpeg_is_the_cameras() {
+        let road = generate(&GeneratorOptions {
+            length_m: 300.0,
+            ..Default::default()
+        })
+        .unwrap();
+        let track = road.track(Direction::Forward).unwrap();
+        // the start is a straight
+        let s = track.start_s_m() + 10.0;
+        let p = track.expert().at(s);
+        let pose = |offset_m: f64, dyaw: f64| {
+            let (sn, cs) = p.heading_rad.sin_cos();
+            Pose {
+                x_m: p.x_m - offset_m * sn,
+                y_m: p.y_m + offset_m * cs,
+                yaw_rad: p.heading_rad + dyaw,
+            }
+        };
+        let params = small(RenderMode::Full);
+        let mut cam = SimCamera::new(&params).unwrap();
+        // a row in the lower part of the node's crop (rows 520..864 of 1208)
+        let row = 820 * params.height_px / 1208;
+        let w = params.width_px;
+        let centred = road_centroid(cam.render(&track, &pose(0.0, 0.0), s, 0), w, row);
+        assert!(
+            (centred - w as f64 / 2.0).abs() < 0.05 * w as f64,
+            "{centred}"
+        );
+        // left of the line: the road is to the right; yawed left: too
+        let left = road_centroid(cam.render(&track, &pose(1.0, 0.0), s, 0), w, row);
+        let right = road_centroid(cam.render(&track, &pose(-1.0, 0.0), s, 0), w, row);
+        let yawed = road_centroid(cam.render(&track, &pose(0.0, 0.1), s, 0), w, row);
+        assert!(
+            left > centred + 10.0 && right < centred - 10.0,
+            "{left} {centred} {right}"
+        );
+        assert!(
+            (left - centred + right - centred).abs() < 5.0,
+            "symmetric: {left} {right}"
+        );
+        assert!(yawed > centred + 10.0, "{yawed}");
+        // the same inputs give the same bytes; the JPEG is 4:2:0 at the size
+        let a = cam
+            .capture_jpeg(&track, &pose(0.3, 0.0), s, 7)
+            .unwrap()
+            .to_vec();
+        let b = cam
+            .capture_jpeg(&track, &pose(0.3, 0.0), s, 7)
+            .unwrap()
+            .to_vec();
+        assert_eq!(a, b);
+        let h = turbojpeg::read_header(&a).unwrap();
+        assert_eq!((h.width, h.height), (params.width_px, params.height_px));
+        assert_eq!(h.subsamp, turbojpeg::Subsamp::Sub2x2);
+    }
+
+    #[test]
+    fn crop_mode_renders_the_crop_like_full_and_nothing_outside() {
+        let road = generate(&GeneratorOptions {
+            length_m: 300.0,
+            ..Default::default()
+        })
+        .unwrap();
+        let track = road.track(Direction::Reverse).unwrap();
+        let s = track.start_s_m() + 30.0;
+        let p = track.expert().at(s);
+        let pose = Pose {
+            x_m: p.x_m,
+            y_m: p.y_m,
+            yaw_rad: p.heading_rad,
+        };
+        let full_p = small(RenderMode::Full);
+        let crop_p = small(RenderMode::Crop);
+        let full = SimCamera::new(&full_p)
+            .unwrap()
+            .render(&track, &pose, s, 3)
+            .to_vec();
+        let crop = SimCamera::new(&crop_p)
+            .unwrap()
+            .render(&track, &pose, s, 3)
+            .to_vec();
+        let win = crop_p.crop_window();
+        let w = crop_p.width_px;
+        let px = |v: &[u8], r: usize, c: usize| v[(r * w + c) * 3..][..3].to_vec();
+        let (r_in, c_in) = (
+            (win.rows.start + win.rows.end) / 2,
+            (win.cols.start + win.cols.end) / 2,
+        );
+        assert_eq!(px(&full, r_in, c_in), px(&crop, r_in, c_in));
+        // outside the crop: the window's grey
+        let grey = vec![crate::synth::WINDOW_FILL; 3];
+        assert_eq!(px(&crop, 2, 2), grey);
+        assert_eq!(px(&crop, crop_p.height_px - 3, w - 3), grey);
+        assert_ne!(px(&full, 2, 2), px(&full, crop_p.height_px - 3, w - 3));
+    }
+
+    #[test]
+    fn crop_low_is_the_crop_at_a_quarter_resolution() {
+        let road = generate(&GeneratorOptions {
+            length_m: 300.0,
+            ..Default::default()
+        })
+        .unwrap();
+        let track = road.track(Direction::Forward).unwrap();
+        let s = track.start_s_m() + 20.0;
+        let p = track.expert().at(s);
+        let pose = Pose {
+            x_m: p.x_m,
+            y_m: p.y_m + 0.5,
+            yaw_rad: p.heading_rad,
+        };
+        let full_p = small(RenderMode::Full);
+        let low_p = small(RenderMode::CropLow);
+        let full = SimCamera::new(&full_p)
+            .unwrap()
+            .render(&track, &pose, s, 1)
+            .to_vec();
+        let low = SimCamera::new(&low_p)
+            .unwrap()
+            .render(&track, &pose, s, 1)
+            .to_vec();
+        let win = low_p.crop_window();
+        let w = low_p.width_px;
+        let (mut diff, mut n) = (0.0, 0.0);
+        for r in win.rows.clone() {
+            for c in win.cols.clone() {
+                for k in 0..3 {
+                    let i = (r * w + c) * 3 + k;
+                    diff += (f64::from(full[i]) - f64::from(low[i])).abs();
+                    n += 1.0;
+                }
+            }
+        }
+        // the same scene, blockier: a small mean difference
+        assert!(diff / n < 12.0, "mean |full - crop_low| {}", diff / n);
+        assert!(diff > 0.0);
+        let row = 820 * low_p.height_px / 1208;
+        // (the grey outside the window would count as road: inside only)
+        let inside = |v: &[u8]| -> Vec<u8> {
+            // green (not road) outside
+            let mut o: Vec<u8> = [0u8, 255, 0].repeat(w);
+            o[win.cols.start * 3..win.cols.end * 3]
+                .copy_from_slice(&v[(row * w + win.cols.start) * 3..(row * w + win.cols.end) * 3]);
+            o
+        };
+        let (a, b) = (
+            road_centroid(&inside(&full), w, 0),
+            road_centroid(&inside(&low), w, 0),
+        );
+        assert!((a - b).abs() < 3.0, "road at column {a} vs {b}");
+        assert_eq!(low[..3], [crate::synth::WINDOW_FILL; 3]);
     }
 }
