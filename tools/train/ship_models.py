@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Ship trained models into the repository: models/trained/MODEL.onnx, a
-model card models/trained/MODEL.md, the training curves in
+model card models/trained/MODEL.md, train.py's summary models/trained/MODEL.json, the training curves in
 docs/training/MODEL-curves.png and a parameters file
 launch-configs/trained/MODEL.yaml (the car's settings of lexus.yaml with
 this model; `formulation: steering`, the graph-decoded angle).
@@ -129,6 +129,7 @@ def main() -> int:
             print(f"{m}: the ONNX file is not the one train.py checked", file=sys.stderr)
             return 1
         shutil.copyfile(src / f"{m}-curves.png", root / "docs/training" / f"{m}-curves.png")
+        shutil.copyfile(src / f"{m}.json", root / "models/trained" / f"{m}.json")
         (root / "models/trained" / f"{m}.md").write_text(card(m, s, onnx))
         (root / "launch-configs/trained" / f"{m}.yaml").write_text(params_file(root, m))
         print(f"{m}: val MAE {s['val']['mae_deg']:.2f} deg, {s['epochs']} epochs, {s['minutes']} min -> {onnx.relative_to(root)}")
