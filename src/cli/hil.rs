@@ -3,7 +3,8 @@
 //! - `hil --scenario FILE --fast [--out DIR] [--params P]`: in process, on a
 //!   simulated clock (deterministic);
 //! - `hil --scenario FILE --can IFACE [--out DIR]`: real time, against an
-//!   unmodified `e2e-steer run --can IFACE` process;
+//!   unmodified `e2e-steer run --can IFACE` process (not implemented yet:
+//!   the command says so);
 //! - `hil compare --scenario FILE --params A --params B ...`: several models;
 //! - `hil frame --scenario FILE --at S [--offset M] [--heading RAD] --out F.png`:
 //!   the camera frame at a place on the scenario's track.
@@ -29,7 +30,7 @@ struct RunArgs {
     /// The scenario file (YAML, docs/hil.md).
     #[arg(long)]
     scenario: Option<PathBuf>,
-    /// In process, on a simulated clock (else: real time against a node process).
+    /// In process, on a simulated clock (without it: real time against a node process, not implemented yet).
     #[arg(long)]
     fast: bool,
     /// Output folder (default: out/hil/<scenario>).

@@ -5,9 +5,10 @@
 //! - [`fast`]: in process, on a simulated clock, deterministic: the world
 //!   and the node core (slot, inference loop with the real model, control
 //!   core) joined by simulated transport delays;
-//! - [`realtime`]: the node under test is an unmodified `e2e-steer run
-//!   --can IFACE` process; the harness publishes the camera and the poses
-//!   over DDS, plays the PACMod on SocketCAN, and scores what it observes.
+//! - [`realtime`] (**not implemented yet**): the node under test is an
+//!   unmodified `e2e-steer run --can IFACE` process; the harness publishes
+//!   the camera and the poses over DDS, plays the PACMod on SocketCAN, and
+//!   scores what it observes.
 //!
 //! [`setup`] reads a scenario, [`outputs`] writes metrics.json, frames.csv,
 //! can_tx.log, outputs.mcap ([`mcap`]), the plots ([`plots`]) and the
