@@ -402,7 +402,7 @@ pub fn score(rec: &RunRecord, p: &ScoreParams) -> Scores {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::record::{CommandSample, ReportSample};
+    use crate::sim::record::{CommandSample, LegInfo, ReportSample, WorldSample};
 
     #[test]
     fn whiteness_only_pairs_within_autonomy() {
@@ -429,5 +429,126 @@ mod tests {
         assert!((w - 2f64.to_degrees()).abs() < 1e-9, "{w}");
         let we = s.total.w_eff_deg_s.unwrap();
         assert!((we - 1f64.to_degrees()).abs() < 1e-6, "{we}");
+    }
+
+    fn sample(t_s: f64, leg: usize, s_m: f64, offset_m: f64, autonomous: bool) -> WorldSample {
+        WorldSample {
+            t_ns: (t_s * 1e9) as u64,
+            frame: (t_s * 30.0).round() as u64,
+            leg,
+            s_m,
+            offset_m,
+            heading_err_rad: 0.0,
+            x_m: s_m,
+            y_m: offset_m,
+            yaw_rad: 0.0,
+            speed_m_s: 10.0,
+            wheel_rad: 0.0,
+            autonomous,
+            expert_steer_rad: 0.0,
+            expert_speed_m_s: 12.5,
+            odometer_m: s_m,
+        }
+    }
+
+    #[test]
+    fn distance_interventions_lateral_error_and_swerve() {
+        use crate::sim::track::{Side, SideRoad, SideRoadWorld};
+        let sr = SideRoad {
+            index: 0,
+            s_m: 100.0,
+            side: Side::Right,
+            angle_rad: 1.0,
+            world: SideRoadWorld {
+                x_m: 100.0,
+                y_m: 0.0,
+                heading_rad: -1.0,
+                width_m: 4.0,
+                length_m: 50.0,
+            },
+        };
+        let mut rec = RunRecord {
+            legs: vec![LegInfo {
+                direction: Direction::Forward,
+                lap: 1,
+                start_s_m: 0.0,
+                end_s_m: 200.0,
+                side_roads: vec![sr],
+            }],
+            ..RunRecord::default()
+        };
+        rec.events.push(RunEvent::LegStart {
+            t_ns: 0,
+            leg: 0,
+            direction: Direction::Forward,
+            lap: 1,
+            s_m: 0.0,
+        });
+        // 200 m at 10 m/s, 30 Hz; manual from 12 s to 15 s; 0.6 m to the
+        // right near the side road, 1.5 m to the left at 16 s
+        for i in 0..600 {
+            let t = i as f64 / 30.0;
+            let s_m = 10.0 * t;
+            let off = if (95.0..=105.0).contains(&s_m) {
+                -0.6
+            } else if (16.0..16.5).contains(&t) {
+                1.5
+            } else {
+                0.1
+            };
+            rec.samples
+                .push(sample(t, 0, s_m, off, !(12.0..15.0).contains(&t)));
+        }
+        rec.events.push(RunEvent::Intervention {
+            t_ns: 12_000_000_000,
+            cause: "steering_override".into(),
+            coarse: "steering".into(),
+        });
+        rec.events.push(RunEvent::SteeringEnabled {
+            t_ns: 12_000_000_000,
+            leg: 0,
+            s_m: 120.0,
+            enabled: false,
+        });
+        // the operator's disengage at the end is not a disengagement
+        rec.events.push(RunEvent::EngageRequest {
+            t_ns: 19_900_000_000,
+            engage: false,
+        });
+        rec.events.push(RunEvent::SteeringEnabled {
+            t_ns: 19_950_000_000,
+            leg: 0,
+            s_m: 199.5,
+            enabled: false,
+        });
+        let m = score(&rec, &ScoreParams::default()).total;
+        let d = 10.0 * 599.0 / 30.0;
+        assert!((m.distance_m - d).abs() < 1e-6, "{}", m.distance_m);
+        assert!(
+            (m.autonomous_distance_m - (d - 30.0)).abs() < 0.5,
+            "{}",
+            m.autonomous_distance_m
+        );
+        assert_eq!(m.interventions, 1);
+        assert_eq!(m.disengagements, 1);
+        let km = m.autonomous_distance_m / 1000.0;
+        assert!((m.km_per_intervention.unwrap() - km).abs() < 1e-9);
+        // lateral: 15 samples at 1.5 m, 31 at 0.6 m, the rest at 0.1 m
+        let lat = m.lateral;
+        assert_eq!(lat.max_m, Some(1.5));
+        let over = 15.0 / lat.samples as f64;
+        assert!((lat.over_share.unwrap() - over).abs() < 1e-9, "{lat:?}");
+        // swerve toward the right-hand side road: 0.6 m, over the threshold
+        assert_eq!(m.swerves.len(), 1);
+        assert!((m.swerves[0].swerve_m.unwrap() - 0.6).abs() < 1e-9);
+        assert_eq!(m.swerve_rate, Some(1.0));
+        // mirrored: 0.6 m away from it, the 0.1 m elsewhere in the window
+        // now toward it
+        for x in &mut rec.samples {
+            x.offset_m = -x.offset_m;
+        }
+        let m = score(&rec, &ScoreParams::default()).total;
+        assert!((m.swerves[0].swerve_m.unwrap() - 0.1).abs() < 1e-9);
+        assert_eq!(m.swerve_rate, Some(0.0));
     }
 }
