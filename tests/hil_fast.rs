@@ -597,3 +597,48 @@ fn a_camera_stall_is_a_disengagement_of_the_node_not_an_intervention() {
     assert!(rec.drops.stalled >= 29, "{:?}", rec.drops);
     assert!(m.autonomous_share.unwrap_or(0.0) > 0.9, "re-engaged: {m:?}");
 }
+
+#[test]
+fn a_recorded_drive_csv_is_a_track_driven_both_ways() {
+    use e2e_steer::sim::{generate, Direction, GeneratorOptions};
+    let dir = tempfile::tempdir().expect("tempdir");
+    // a "recorded" drive: a generated road's forward expert, as
+    // `trajectory extract` writes it
+    let road = generate(&GeneratorOptions {
+        seed: 5,
+        length_m: 400.0,
+        ..Default::default()
+    })
+    .expect("road");
+    let traj = road
+        .track(Direction::Forward)
+        .expect("track")
+        .expert_trajectory(1.0)
+        .expect("trajectory");
+    let csv = dir.path().join("drive.csv");
+    let f = std::fs::File::create(&csv).expect("csv");
+    traj.write_csv(std::io::BufWriter::new(f), &csv)
+        .expect("write csv");
+    let params = repo().join("launch-configs/hil.yaml");
+    let text = format!(
+        "track: {{csv: {{path: drive.csv, style: gravel, lane_width_m: 4.0, smooth_m: 1.0}}}}\n\
+         node_params: {}\n\
+         model: {{oracle: {{gain: 1.0}}}}\n\
+         outputs: {{plots: false, mcap_camera_hz: 0}}\n",
+        params.display()
+    );
+    let s = dir.path().join("csv.yaml");
+    std::fs::write(&s, text).expect("scenario");
+    let (prep, o) = run(&s, &dir.path().join("out"));
+    let sc = score(&o.record, &prep.scenario.scoring);
+    assert_eq!(sc.by_direction.len(), 2);
+    for (d, m) in &sc.by_direction {
+        // the recording's length (its 30 m lead-in and -out included)
+        assert!(m.distance_m > 400.0, "{d}: {} m", m.distance_m);
+        assert_eq!(m.interventions, 0, "{d}: {m:?}");
+        assert!(m.lateral.max_m.unwrap_or(9.0) < 0.5, "{d}");
+        // the node drove at the fraction of the recording's speed
+        let v = m.distance_m / m.time_s;
+        assert!(v > 5.0 && v < 0.8 * 12.5 + 0.5, "{d}: {v} m/s");
+    }
+}
