@@ -18,7 +18,12 @@ e2e_steer:
       # two threads (no effect without them; docs/performance.md)
       jpeg_threads: 2
     model:
-      path: ../models/ebm.onnx
+      # the trained regression model (models/trained/regression.md): the best
+      # of the six in the HIL evaluation (docs/evaluation.md), but trained on
+      # synthetic roads only; for the car, train on the car's own recordings
+      # (tools/train/README.md) or use the paper's export
+      # (launch-configs/reference/mae-s2.yaml)
+      path: ../models/trained/regression.onnx
       formulation: steering
       output: steering
     node:

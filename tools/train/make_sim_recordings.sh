@@ -10,6 +10,7 @@
 #     (whole roads held out), 1 gravel test road and 1 asphalt test road
 #     (a style kept out of training entirely), 700 m each, both
 #     directions (15.4 km), 5 Hz, front + 2 recovery cameras.
+#   SCALE heldout: only the validation and test roads (the evaluation).
 #   SCALE smoke: one 120 m road per split (seconds; CI).
 # Env: E2E_STEER (the binary; default target/release/e2e-steer, else
 #   target/debug), E2E_STEER_PYTHON (a python with rosbags; default .venv),
@@ -32,14 +33,15 @@ case $scale in
   full) len=700; rate=5; sides=1
         train=(101 102 103 104 105 106 107 108); val=(202)
         test=(301); test_asphalt=(401) ;;
+  heldout) len=700; rate=5; sides=1; train=(); val=(202); test=(301); test_asphalt=(401) ;;
   smoke) len=120; rate=5; sides=0; train=(101); val=(202); test=(301); test_asphalt=(401) ;;
-  *) echo "SCALE must be full or smoke" >&2; exit 2 ;;
+  *) echo "SCALE must be full, heldout or smoke" >&2; exit 2 ;;
 esac
 mkdir -p "$out/frames" "$out/bags"
 t0=$(date +%s)
 # one job per road: "seed style split side_roads"
 specs=()
-for s in "${train[@]}"; do specs+=("$s gravel train $(( sides * (s % 2) ))"); done
+for s in "${train[@]+"${train[@]}"}"; do specs+=("$s gravel train $(( sides * (s % 2) ))"); done
 for s in "${val[@]}"; do specs+=("$s gravel val $sides"); done
 for s in "${test[@]}"; do specs+=("$s gravel test $(( 2 * sides ))"); done
 for s in "${test_asphalt[@]}"; do specs+=("$s asphalt test $(( 2 * sides ))"); done
