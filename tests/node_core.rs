@@ -338,3 +338,114 @@ fn fresh_setpoints_do_not_wait_behind_periodic_re_sends() {
         }
     }
 }
+
+/// Issue 17, defect 1: a camera stall at the default 12 Hz inference. The
+/// estimates follow the frames that the inference loop's rate gate takes
+/// (every second and third one of the 30 Hz camera), 10 ms after each. The
+/// last steered frame is then older than the last received one, so the
+/// setpoint timeout (250 ms from the last estimate) comes before the camera
+/// timeout (250 ms from the last frame). The stall must still be reported
+/// as a camera loss (`CameraTimeout`), counted as a watchdog trip, whatever
+/// the inference rate; a stall with frames coming (only no estimates) is an
+/// inference stall.
+#[test]
+fn a_camera_stall_is_a_camera_timeout_at_every_inference_rate() {
+    use e2e_steer::node::FrameRateGate;
+    for (rate_hz, camera_stops, phase_ms) in [12.0, 15.0, 20.0, 30.0]
+        .into_iter()
+        .flat_map(|r| [true, false].map(move |c| (r, c)))
+        .flat_map(|(r, c)| (0..6u64).map(move |p| (r, c, p * 17)))
+    {
+        {
+            let mut params = ControlCoreParams::default();
+            params.node.inference_rate_hz = rate_hz;
+            let mut b = Bench::with_params(&params);
+            let mut gate = FrameRateGate::new(params.node.inference_period_ns());
+            let mut next_frame = 0u64;
+            let mut due: Vec<(u64, u64)> = Vec::new();
+            let mut stop_at = u64::MAX;
+            let mut last_frame = 0u64;
+            let mut engaged_at = None;
+            b.run_for(6000 * MS, |b| {
+                if b.t >= next_frame {
+                    next_frame += 33 * MS + STEP_NS;
+                    // frames go on when only the inference stalls
+                    if b.t < stop_at || !camera_stops {
+                        b.frame_seen();
+                        last_frame = b.t;
+                        if gate.offer(mono(b.t)) && b.t < stop_at {
+                            due.push((b.t + 10 * MS, b.t));
+                        }
+                    }
+                }
+                if let Some(&(at, recv)) = due.first() {
+                    if b.t >= at {
+                        due.remove(0);
+                        b.seq += 1;
+                        let e = Estimate {
+                            frame_seq: b.seq,
+                            frame_stamp_ns: RosTime::from_ns(recv),
+                            frame_recv_ns: mono(recv),
+                            preprocessed_ns: mono(recv + 4 * MS),
+                            inferred_ns: mono(at),
+                            model_angle_rad: 0.1,
+                            frame_id: e2e_steer::node::FrameId::new("cam"),
+                        };
+                        let now = b.t;
+                        b.core.handle_input(ControlInput::Estimate(e), now);
+                    }
+                }
+                if b.t == 1000 * MS {
+                    b.engage();
+                }
+                if engaged_at.is_none() && b.core.state() == EngagementState::Engaged {
+                    engaged_at = Some(b.t);
+                    // stop in different phases of the rate gate
+                    stop_at = b.t + 2000 * MS + phase_ms * MS;
+                }
+            });
+            assert!(engaged_at.is_some(), "{rate_hz} Hz: {:?}", b.outputs);
+            let expected = if camera_stops {
+                NodeDisengageCause::CameraTimeout
+            } else {
+                NodeDisengageCause::InferenceStall
+            };
+            let transitions: Vec<_> = b
+                .outputs
+                .iter()
+                .filter_map(|o| match o {
+                    NodeOutput::Pacmod(e2e_steer::pacmod::PacmodEvent::Transition {
+                        cause, ..
+                    }) => Some(*cause),
+                    _ => None,
+                })
+                .collect();
+            assert_eq!(
+                b.disengaged_causes(),
+                vec![expected],
+                "{rate_hz} Hz, camera stops: {camera_stops}, phase {phase_ms} ms: {transitions:?}",
+            );
+            let last_diag = b
+                .outputs
+                .iter()
+                .rev()
+                .find_map(|o| match o {
+                    NodeOutput::Diagnostics(d) => Some(d.clone()),
+                    _ => None,
+                })
+                .expect("diagnostics");
+            assert_eq!(last_diag.watchdog_trips, 1, "{rate_hz} Hz");
+            let level = e2e_steer::live::outputs::diagnostics_msg(&last_diag).status[0].level;
+            assert_eq!(level, 2, "{rate_hz} Hz: /diagnostics ERROR");
+            // ENABLE=0 within one command period of the detection, and at
+            // most a camera timeout (+ one period) after the last frame
+            let last = if camera_stops { last_frame } else { stop_at };
+            let off = b.first_disabled_cmd_after(last).expect("ENABLE=0 sent");
+            assert!(
+                off - last <= (250 + 34) * MS,
+                "{rate_hz} Hz: {} ms",
+                (off - last) / MS
+            );
+        }
+    }
+}

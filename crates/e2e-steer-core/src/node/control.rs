@@ -223,7 +223,8 @@ impl ControlCore {
             speed_period_ns,
             next_speed_tick_ns: now_ns,
             lateral: LateralControl::new(&params.control),
-            watchdog: Watchdog::new(n.camera_timeout_ns(), n.stall_timeout_ns()),
+            watchdog: Watchdog::new(n.camera_timeout_ns(), n.stall_timeout_ns())
+                .with_setpoint_timeout(params.pacmod.setpoint_timeout_ms.saturating_mul(1_000_000)),
             outputs: VecDeque::with_capacity(OUTPUT_CAPACITY),
             outputs_dropped: 0,
             latency: LatencyStages::default(),
@@ -257,6 +258,7 @@ impl ControlCore {
         if !self.frame_gate.offer(recv_ns) {
             return;
         }
+        self.watchdog.frame_admitted(recv_ns.ns());
         if let Some((earliest, latest)) = self.forecast.window(recv_ns.ns()) {
             self.pacmod
                 .expect_steering_setpoint(earliest, latest, now_ns);
@@ -334,7 +336,7 @@ impl ControlCore {
     }
 
     fn on_estimate(&mut self, e: Estimate, now_ns: u64) {
-        self.watchdog.estimate_seen(now_ns);
+        self.watchdog.estimate_seen(now_ns, e.frame_recv_ns.ns());
         self.forecast
             .observe(now_ns.saturating_sub(e.frame_recv_ns.ns()));
         rec(
@@ -474,6 +476,7 @@ impl Endpoint for ControlCore {
     }
 
     fn handle_input(&mut self, input: ControlInput, now_ns: u64) {
+        self.check_watchdog(now_ns);
         match input {
             ControlInput::Estimate(e) => self.on_estimate(e, now_ns),
             ControlInput::PerceptionFailed { failure, .. } => {
@@ -513,6 +516,9 @@ impl Endpoint for ControlCore {
     }
 
     fn poll_transmit(&mut self, now_ns: u64) -> Option<CanFrame> {
+        // The node's watchdogs before the controller's own timeouts (see
+        // `watchdog`): a silent camera is reported as such.
+        self.check_watchdog(now_ns);
         let f = self.pacmod.poll_transmit(now_ns)?;
         self.tx_frames += 1;
         if f.id == self.pacmod.codec().id(MessageKind::SteeringCmd) {

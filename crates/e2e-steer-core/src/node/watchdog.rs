@@ -1,5 +1,17 @@
 //! Watchdogs of the node core: camera silence and inference stall. (Missing
-//! PACMod reports and stale setpoints are the PACMod controller's own.)
+//! PACMod reports are the PACMod controller's own.)
+//!
+//! The PACMod controller also drops a steering setpoint older than
+//! `pacmod.setpoint_timeout_ms` (`SetpointStale`). That timeout counts from
+//! the last *steered* frame, which at an inference rate below the camera's
+//! is older than the last *received* one, so it can come before the camera
+//! timeout. The watchdog therefore watches the setpoint's age too and, when
+//! it reaches the setpoint timeout, says why: no frame arrived since the
+//! last estimate that the inference loop would have taken (the camera is
+//! silent), or such frames came and gave no estimate (inference stalled,
+//! or only stale frames). The node core checks the watchdog before the
+//! PACMod controller, so a camera loss is reported as a camera loss at
+//! every inference rate.
 
 /// Why the watchdog wants the car disengaged.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -15,8 +27,14 @@ pub enum WatchdogTrip {
 pub struct Watchdog {
     camera_timeout_ns: u64,
     stall_timeout_ns: u64,
+    /// The PACMod controller's setpoint timeout (`u64::MAX`: not watched).
+    setpoint_timeout_ns: u64,
     last_frame_ns: Option<u64>,
     last_estimate_ns: Option<u64>,
+    /// Receive time of the frame behind the last estimate.
+    last_estimate_frame_ns: Option<u64>,
+    /// Receive time of the last frame the inference loop takes.
+    last_admitted_ns: Option<u64>,
     armed_ns: Option<u64>,
 }
 
@@ -25,10 +43,20 @@ impl Watchdog {
         Self {
             camera_timeout_ns,
             stall_timeout_ns,
+            setpoint_timeout_ns: u64::MAX,
             last_frame_ns: None,
             last_estimate_ns: None,
+            last_estimate_frame_ns: None,
+            last_admitted_ns: None,
             armed_ns: None,
         }
+    }
+
+    /// Also watches the setpoint's age (the PACMod controller's
+    /// `setpoint_timeout`), see the module doc.
+    pub fn with_setpoint_timeout(mut self, setpoint_timeout_ns: u64) -> Self {
+        self.setpoint_timeout_ns = setpoint_timeout_ns;
+        self
     }
 
     /// Starts watching (on engagement): silence counts from `now_ns` at the latest.
@@ -41,8 +69,18 @@ impl Watchdog {
     pub fn frame_seen(&mut self, recv_ns: u64) {
         self.last_frame_ns = Some(self.last_frame_ns.map_or(recv_ns, |t| t.max(recv_ns)));
     }
-    pub fn estimate_seen(&mut self, now_ns: u64) {
+    /// A frame received at `recv_ns` that the inference loop takes (its
+    /// rate gate admits it): an estimate, or a failure, should follow.
+    pub fn frame_admitted(&mut self, recv_ns: u64) {
+        self.last_admitted_ns = Some(self.last_admitted_ns.map_or(recv_ns, |t| t.max(recv_ns)));
+    }
+    /// An estimate at `now_ns` of the frame received at `frame_recv_ns`.
+    pub fn estimate_seen(&mut self, now_ns: u64, frame_recv_ns: u64) {
         self.last_estimate_ns = Some(self.last_estimate_ns.map_or(now_ns, |t| t.max(now_ns)));
+        self.last_estimate_frame_ns = Some(
+            self.last_estimate_frame_ns
+                .map_or(frame_recv_ns, |t| t.max(frame_recv_ns)),
+        );
     }
 
     /// The trip, if any, at `now_ns` (only while armed).
@@ -52,6 +90,23 @@ impl Watchdog {
         if now_ns.saturating_sub(frame_ref) > self.camera_timeout_ns {
             return Some(WatchdogTrip::CameraSilent {
                 since_ns: frame_ref,
+            });
+        }
+        // The setpoint's age counts from the last estimate itself (the
+        // PACMod controller's clock), not from the arming.
+        let setpoint_ref = self.last_estimate_ns.unwrap_or(armed);
+        if now_ns.saturating_sub(setpoint_ref) > self.setpoint_timeout_ns {
+            let frame_taken_since = self
+                .last_admitted_ns
+                .is_some_and(|a| self.last_estimate_frame_ns.is_none_or(|e| a > e));
+            return Some(if frame_taken_since {
+                WatchdogTrip::InferenceStalled {
+                    since_ns: setpoint_ref,
+                }
+            } else {
+                WatchdogTrip::CameraSilent {
+                    since_ns: frame_ref,
+                }
             });
         }
         let est_ref = self.last_estimate_ns.map_or(armed, |t| t.max(armed));
@@ -66,7 +121,12 @@ impl Watchdog {
         let armed = self.armed_ns?;
         let f = self.last_frame_ns.map_or(armed, |t| t.max(armed)) + self.camera_timeout_ns + 1;
         let e = self.last_estimate_ns.map_or(armed, |t| t.max(armed)) + self.stall_timeout_ns + 1;
-        Some(f.min(e))
+        let s = self
+            .last_estimate_ns
+            .unwrap_or(armed)
+            .saturating_add(self.setpoint_timeout_ns)
+            .saturating_add(1);
+        Some(f.min(e).min(s))
     }
 }
 
@@ -82,7 +142,7 @@ mod tests {
         assert_eq!(w.check(10_000 * MS), None, "disarmed");
         w.arm(1000 * MS);
         w.frame_seen(1000 * MS);
-        w.estimate_seen(1000 * MS);
+        w.estimate_seen(1000 * MS, 990 * MS);
         assert_eq!(w.check(1200 * MS), None);
         assert_eq!(
             w.check(1251 * MS),
@@ -100,5 +160,39 @@ mod tests {
         assert_eq!(w.next_deadline_ns(), Some(1300 * MS + 1));
         w.disarm();
         assert_eq!(w.check(5000 * MS), None);
+    }
+
+    /// The setpoint's age (250 ms) reached before the camera timeout: a
+    /// camera that sent nothing the inference loop would take is silent;
+    /// one whose taken frames gave no estimate is an inference stall.
+    #[test]
+    fn a_stale_setpoint_is_blamed_on_the_camera_or_on_inference() {
+        let mut w = Watchdog::new(250 * MS, 300 * MS).with_setpoint_timeout(250 * MS);
+        w.arm(900 * MS);
+        w.frame_seen(1000 * MS);
+        w.frame_admitted(1000 * MS);
+        w.estimate_seen(1010 * MS, 1000 * MS);
+        // a frame the rate gate skips, then nothing
+        w.frame_seen(1033 * MS);
+        assert_eq!(w.next_deadline_ns(), Some(1260 * MS + 1));
+        assert_eq!(w.check(1260 * MS), None);
+        assert_eq!(
+            w.check(1260 * MS + 1),
+            Some(WatchdogTrip::CameraSilent {
+                since_ns: 1033 * MS
+            })
+        );
+        // a taken frame without its estimate
+        w.frame_seen(1066 * MS);
+        w.frame_admitted(1066 * MS);
+        assert_eq!(
+            w.check(1260 * MS + 1),
+            Some(WatchdogTrip::InferenceStalled {
+                since_ns: 1010 * MS
+            })
+        );
+        // its estimate comes: nothing stale
+        w.estimate_seen(1076 * MS, 1066 * MS);
+        assert_eq!(w.check(1260 * MS + 1), None);
     }
 }
