@@ -131,6 +131,49 @@ fn check_fails_without_pacmod_traffic_or_with_a_wrong_dlc() {
     );
 }
 
+/// Issue 17, defect 3: a 29-bit id (J1939 traffic on the same bus) is
+/// printed as candump writes it (0x18FEF100, not with the internal
+/// extended-frame flag as 0x98FEF100), and a log that lacks only one report
+/// (COMPONENT_RPT) says which report is missing instead of calling the
+/// traffic a DBC mismatch.
+#[test]
+fn check_prints_29_bit_ids_and_names_a_missing_report() {
+    let mut log: String = session_log()
+        .lines()
+        .filter(|l| !l.contains(" 020#"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    log.push_str("(1700000000.100000) can0 18FEF100#0102030405060708\n");
+    let f = write_tmp(&log);
+    let out = bin()
+        .args(["can", "check", "--file"])
+        .arg(f.path())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{stdout}");
+    assert!(stdout.contains("0x18FEF100"), "{stdout}");
+    assert!(!stdout.contains("98FEF100"), "{stdout}");
+    assert!(
+        stderr.contains("COMPONENT_RPT (0x20) never arrived"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("does not fit"), "{stderr}");
+    assert!(stderr.contains("missing"), "{stderr}");
+
+    let out = bin()
+        .args(["can", "check", "--json", "--file"])
+        .arg(f.path())
+        .output()
+        .unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let other = &v["other_ids"][0];
+    assert_eq!(other["id"], 0x18FE_F100u32, "{v}");
+    assert_eq!(other["extended"], true, "{v}");
+    assert_eq!(v["dbc"]["verdict"], "reports_missing", "{v}");
+}
+
 #[test]
 fn decode_prints_the_golden_vector_and_counts_bad_lines() {
     let f = write_tmp(

@@ -5,7 +5,8 @@
 //!   the candump line followed by the decoded PACMod message as JSON.
 //! * `can check --can IFACE [--seconds N]` (or `--file`): which PACMod
 //!   messages arrive, at what rate, and whether they fit the DBC version;
-//!   exits non-zero when no PACMod traffic is seen or the DBC does not fit.
+//!   exits non-zero when no PACMod traffic is seen, a report never arrives
+//!   (named), or the traffic does not fit the DBC version.
 
 use anyhow::{bail, Context};
 use clap::{Args, Subcommand};
@@ -292,7 +293,9 @@ fn check(source: Source, dbc: DbcVersion, seconds: f64, json: bool) -> anyhow::R
             serde_json::json!({
                 "source": what, "dbc_version": dbc.as_str(), "frames": survey.frames,
                 "pacmod_frames": survey.pacmod_frames(), "messages": kinds,
-                "other_ids": survey.other_ids.iter().map(|(id, n)| serde_json::json!({"id": id, "count": n})).collect::<Vec<_>>(),
+                "other_ids": survey.other_ids.iter().map(|(id, n)| (id, n, false))
+                    .chain(survey.other_extended_ids.iter().map(|(id, n)| (id, n, true)))
+                    .map(|(id, n, ext)| serde_json::json!({"id": id, "extended": ext, "count": n})).collect::<Vec<_>>(),
                 "component_counter_mismatch": survey.component_counter_mismatch,
                 "notes": notes, "dbc": verdict,
             })
@@ -338,6 +341,15 @@ fn check(source: Source, dbc: DbcVersion, seconds: f64, json: bool) -> anyhow::R
                 .collect();
             println!("other ids: {}", ids.join(", "));
         }
+        if !survey.other_extended_ids.is_empty() {
+            let ids: Vec<String> = survey
+                .other_extended_ids
+                .iter()
+                .take(20)
+                .map(|(id, n)| format!("0x{id:08X} x{n}"))
+                .collect();
+            println!("other 29-bit ids: {}", ids.join(", "));
+        }
         if survey.component_counter_mismatch > 0 {
             println!(
                 "COMPONENT_RPT counter/complement disagree in {} frames",
@@ -356,6 +368,12 @@ fn check(source: Source, dbc: DbcVersion, seconds: f64, json: bool) -> anyhow::R
             Ok(())
         }
         DbcVerdict::NoPacmodTraffic => bail!("no PACMod traffic seen on {what}"),
+        DbcVerdict::ReportsMissing { missing } => {
+            bail!(
+                "PACMod reports missing on {what} (the frames that did arrive fit DBC {dbc}):\n  {}",
+                missing.join("\n  ")
+            )
+        }
         DbcVerdict::Mismatch { reasons } => {
             bail!(
                 "PACMod traffic does not fit DBC {dbc}:\n  {}",

@@ -41,8 +41,11 @@ impl KindStats {
 pub struct TrafficSurvey {
     codec: Codec,
     kinds: [KindStats; MessageKind::ALL.len()],
-    /// Other standard/extended ids and their counts.
+    /// Other 11-bit ids and their counts.
     pub other_ids: BTreeMap<u32, u64>,
+    /// 29-bit ids (none is PACMod's) and their counts, keyed by the id
+    /// itself (no flag bit: print them as candump writes them).
+    pub other_extended_ids: BTreeMap<u32, u64>,
     pub frames: u64,
     /// COMPONENT_RPT frames whose counter/complement nibbles disagree.
     pub component_counter_mismatch: u64,
@@ -56,6 +59,9 @@ pub enum DbcVerdict {
     NoPacmodTraffic,
     /// Every report of the version arrived with the expected DLC.
     Matches,
+    /// Every report that arrived fits the version, but some never arrived
+    /// (listed): the bus or a PACMod module is missing, not the version.
+    ReportsMissing { missing: Vec<String> },
     /// Something does not fit (reasons listed).
     Mismatch { reasons: Vec<String> },
 }
@@ -73,6 +79,7 @@ impl TrafficSurvey {
             codec: Codec::new(version),
             kinds: [KindStats::default(); MessageKind::ALL.len()],
             other_ids: BTreeMap::new(),
+            other_extended_ids: BTreeMap::new(),
             frames: 0,
             component_counter_mismatch: 0,
         }
@@ -92,10 +99,12 @@ impl TrafficSurvey {
             (Err(_), false) => self.codec.kind_of(frame.id),
         };
         let Some(kind) = kind else {
-            *self
-                .other_ids
-                .entry(frame.id | if frame.extended { 0x8000_0000 } else { 0 })
-                .or_insert(0) += 1;
+            let ids = if frame.extended {
+                &mut self.other_extended_ids
+            } else {
+                &mut self.other_ids
+            };
+            *ids.entry(frame.id).or_insert(0) += 1;
             return r;
         };
         let s = &mut self.kinds[kind_index(kind)];
@@ -144,9 +153,16 @@ impl TrafficSurvey {
             return DbcVerdict::NoPacmodTraffic;
         }
         let mut reasons = Vec::new();
+        let mut missing = Vec::new();
         for kind in MessageKind::REPORTS {
             let s = self.stats(kind);
-            if s.count == 0 {
+            if s.count == 0 && s.wrong_dlc == 0 && s.malformed == 0 {
+                missing.push(format!(
+                    "{} (0x{:X}) never arrived",
+                    kind.name(),
+                    self.codec.id(kind)
+                ));
+            } else if s.count == 0 {
                 reasons.push(format!(
                     "{} (0x{:X}) never arrived{}",
                     kind.name(),
@@ -181,10 +197,13 @@ impl TrafficSurvey {
                 ));
             }
         }
-        if reasons.is_empty() {
-            DbcVerdict::Matches
-        } else {
-            DbcVerdict::Mismatch { reasons }
+        match (reasons.is_empty(), missing.is_empty()) {
+            (true, true) => DbcVerdict::Matches,
+            (true, false) => DbcVerdict::ReportsMissing { missing },
+            (false, _) => {
+                reasons.splice(0..0, missing);
+                DbcVerdict::Mismatch { reasons }
+            }
         }
     }
 }
@@ -262,5 +281,26 @@ mod tests {
             v => panic!("{v:?}"),
         }
         assert_eq!(s.other_ids.get(&0x7E8), Some(&1));
+    }
+
+    #[test]
+    fn extended_ids_keep_their_value_and_a_missing_report_is_no_mismatch() {
+        let mut s = TrafficSurvey::new(DbcVersion::V3_4);
+        for (t, f) in sim_traffic(1) {
+            if f.id != 0x20 {
+                s.add(t, &f).unwrap();
+            }
+        }
+        let mut j1939 = CanFrame::new(0x18FE_F100, [0; 8]);
+        j1939.extended = true;
+        let _ = s.add(5, &j1939);
+        assert_eq!(s.other_extended_ids.get(&0x18FE_F100), Some(&1));
+        assert!(s.other_ids.is_empty());
+        assert_eq!(
+            s.verdict(),
+            DbcVerdict::ReportsMissing {
+                missing: vec!["COMPONENT_RPT (0x20) never arrived".to_string()]
+            }
+        );
     }
 }
