@@ -449,3 +449,68 @@ fn a_camera_stall_is_a_camera_timeout_at_every_inference_rate() {
         }
     }
 }
+
+/// Issue 17, defect 4: `/diagnostics` carries the latency of a recent
+/// window (the last 60 s) beside the totals since the start, so that
+/// recent trouble is not hidden by hours of good frames (and the other way
+/// round). Here 90 s of 30 ms frame-in -> pre-processed latency, then 90 s
+/// of 4 ms: the totals keep the 30 ms p99, the recent window shows 4 ms.
+#[test]
+fn diagnostics_publish_a_recent_latency_window_beside_the_totals() {
+    let mut b = Bench::new();
+    let mut next_est = 0u64;
+    let mut pre_ms = 30u64;
+    b.run_for(180_000 * MS, |b| {
+        if b.t >= 90_000 * MS {
+            pre_ms = 4;
+        }
+        if b.t >= next_est {
+            next_est += 83 * MS;
+            b.seq += 1;
+            let now = b.t;
+            let recv = now.saturating_sub(pre_ms * MS + 2 * MS);
+            let e = Estimate {
+                frame_seq: b.seq,
+                frame_stamp_ns: RosTime::from_ns(recv),
+                frame_recv_ns: mono(recv),
+                preprocessed_ns: mono(recv + pre_ms * MS),
+                inferred_ns: mono(now),
+                model_angle_rad: 0.0,
+                frame_id: e2e_steer::node::FrameId::new("cam"),
+            };
+            b.core.handle_input(ControlInput::Estimate(e), now);
+        }
+    });
+    let d = b
+        .outputs
+        .iter()
+        .rev()
+        .find_map(|o| match o {
+            NodeOutput::Diagnostics(d) => Some(d.clone()),
+            _ => None,
+        })
+        .expect("diagnostics");
+    let ms = |us: f64| us / 1e3;
+    assert!((ms(d.preprocess.p99_us) - 30.0).abs() < 0.1, "{d:?}");
+    assert!((ms(d.preprocess_recent.p99_us) - 4.0).abs() < 0.1, "{d:?}");
+    assert!((ms(d.preprocess_recent.max_us) - 4.0).abs() < 0.1, "{d:?}");
+    // the window holds about 60 s of 12 Hz estimates, the totals all
+    let n = d.preprocess_recent.count;
+    assert!((50 * 12..=61 * 12 + 1).contains(&n), "{n}");
+    assert!(d.preprocess.count > 2000, "{}", d.preprocess.count);
+    assert_eq!(d.recent_window_s, 60.0);
+    let msg = e2e_steer::live::outputs::diagnostics_msg(&d);
+    let value = |k: &str| {
+        msg.status[0]
+            .values
+            .iter()
+            .find(|kv| kv.key == k)
+            .map(|kv| kv.value.clone())
+            .unwrap_or_else(|| panic!("no {k} in /diagnostics"))
+    };
+    let num = |k: &str| value(k).parse::<f64>().unwrap();
+    assert!((num("preprocess_latency_p99_ms_60s") - 4.0).abs() < 0.1);
+    assert!((num("preprocess_latency_p99_ms") - 30.0).abs() < 0.1);
+    let _ = value("end_to_end_latency_p99_ms_60s");
+    let _ = value("inference_latency_p99_ms_60s");
+}

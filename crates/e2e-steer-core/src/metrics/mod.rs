@@ -7,5 +7,5 @@ pub mod latency;
 pub mod whiteness;
 
 pub use errors::ErrorStats;
-pub use latency::LatencyHistogram;
+pub use latency::{LatencyHistogram, RecentLatency};
 pub use whiteness::{whiteness_deg_s, WindowedWhiteness};

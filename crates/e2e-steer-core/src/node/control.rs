@@ -16,7 +16,7 @@ use super::slot::FrameId;
 use super::watchdog::{Watchdog, WatchdogTrip};
 use crate::can::{BusEvent, CanFrame, Endpoint, SendError, TimedFrame};
 use crate::control::{ControlParams, GateOutcome, LateralControl};
-use crate::metrics::{LatencyHistogram, WindowedWhiteness};
+use crate::metrics::{LatencyHistogram, RecentLatency, WindowedWhiteness};
 use crate::pacmod::{
     DisengageRequest, EngagementState, Message, MessageKind, PacmodController, PacmodEvent,
     PacmodParams,
@@ -26,6 +26,8 @@ use crate::time::{MonoTime, RosTime};
 use std::collections::VecDeque;
 
 const DIAG_PERIOD_NS: u64 = 1_000_000_000;
+/// The recent window of the latency figures in `/diagnostics`.
+pub const RECENT_WINDOW_NS: u64 = 60 * DIAG_PERIOD_NS;
 const OUTPUT_CAPACITY: usize = 256;
 
 /// One steering estimate from the perception half, with its time points
@@ -144,6 +146,12 @@ pub struct Diagnostics {
     pub inference: StageLatency,
     /// Frame received -> STEERING_CMD with the new setpoint handed to the bus.
     pub end_to_end: StageLatency,
+    /// The same three over the recent window only (`recent_window_s`): the
+    /// totals above count from the start and hide drift.
+    pub preprocess_recent: StageLatency,
+    pub inference_recent: StageLatency,
+    pub end_to_end_recent: StageLatency,
+    pub recent_window_s: f64,
 }
 
 /// Outputs for publishing and logging (the diagnostics snapshot is boxed:
@@ -167,12 +175,30 @@ pub struct ControlCoreParams {
     pub pacmod: PacmodParams,
 }
 
-/// Latency histograms, one per stage.
+/// Latency histograms, one per stage (since the start).
 #[derive(Clone, Debug, Default)]
 pub struct LatencyStages {
     pub preprocess: LatencyHistogram,
     pub inference: LatencyHistogram,
     pub end_to_end: LatencyHistogram,
+}
+
+/// The same stages over the recent window.
+#[derive(Clone, Debug)]
+struct RecentStages {
+    preprocess: RecentLatency,
+    inference: RecentLatency,
+    end_to_end: RecentLatency,
+}
+
+impl RecentStages {
+    fn new(now_ns: u64) -> Self {
+        Self {
+            preprocess: RecentLatency::new(RECENT_WINDOW_NS, now_ns),
+            inference: RecentLatency::new(RECENT_WINDOW_NS, now_ns),
+            end_to_end: RecentLatency::new(RECENT_WINDOW_NS, now_ns),
+        }
+    }
 }
 
 /// The control half of the node core.
@@ -187,6 +213,7 @@ pub struct ControlCore {
     outputs: VecDeque<NodeOutput>,
     outputs_dropped: u64,
     latency: LatencyStages,
+    recent: RecentStages,
     pending_latency_recv_ns: Option<MonoTime>,
     whiteness: WindowedWhiteness,
     perception: PerceptionCounters,
@@ -228,6 +255,7 @@ impl ControlCore {
             outputs: VecDeque::with_capacity(OUTPUT_CAPACITY),
             outputs_dropped: 0,
             latency: LatencyStages::default(),
+            recent: RecentStages::new(now_ns),
             pending_latency_recv_ns: None,
             // one minute of 30 Hz commands
             whiteness: WindowedWhiteness::new(60 * DIAG_PERIOD_NS, 60 * 31),
@@ -341,11 +369,13 @@ impl ControlCore {
             .observe(now_ns.saturating_sub(e.frame_recv_ns.ns()));
         rec(
             &mut self.latency.preprocess,
+            &mut self.recent.preprocess,
             e.frame_recv_ns,
             e.preprocessed_ns,
         );
         rec(
             &mut self.latency.inference,
+            &mut self.recent.inference,
             e.preprocessed_ns,
             e.inferred_ns,
         );
@@ -424,6 +454,10 @@ impl ControlCore {
             preprocess: StageLatency::of(&self.latency.preprocess),
             inference: StageLatency::of(&self.latency.inference),
             end_to_end: StageLatency::of(&self.latency.end_to_end),
+            preprocess_recent: StageLatency::of(self.recent.preprocess.window(now_ns)),
+            inference_recent: StageLatency::of(self.recent.inference.window(now_ns)),
+            end_to_end_recent: StageLatency::of(self.recent.end_to_end.window(now_ns)),
+            recent_window_s: RECENT_WINDOW_NS as f64 / 1e9,
         };
         self.frames_seen_at_last_diag = self.frames_seen;
         self.last_diag_ns = now_ns;
@@ -432,9 +466,10 @@ impl ControlCore {
     }
 }
 
-fn rec(h: &mut LatencyHistogram, from: MonoTime, to: MonoTime) {
+fn rec(h: &mut LatencyHistogram, recent: &mut RecentLatency, from: MonoTime, to: MonoTime) {
     if to >= from {
         h.record_ns(to.since(from));
+        recent.record_ns(to.ns(), to.since(from));
     }
 }
 
@@ -525,6 +560,7 @@ impl Endpoint for ControlCore {
             if let Some(recv) = self.pending_latency_recv_ns.take() {
                 rec(
                     &mut self.latency.end_to_end,
+                    &mut self.recent.end_to_end,
                     recv,
                     MonoTime::from_ns(now_ns),
                 );
