@@ -415,7 +415,8 @@ fn a_camera_stall_is_a_camera_timeout_at_every_inference_rate() {
                 .iter()
                 .filter_map(|o| match o {
                     NodeOutput::Pacmod(e2e_steer::pacmod::PacmodEvent::Transition {
-                        cause, ..
+                        cause,
+                        ..
                     }) => Some(*cause),
                     _ => None,
                 })

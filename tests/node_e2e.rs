@@ -733,6 +733,25 @@ fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one
         "every received frame was steered on, dropped as stale or overwritten by a newer one"
     );
     assert!(dropped_stale > 0, "no stale frame was dropped");
+    // the exit report accounts for the camera frames too (issue 17):
+    // the final counters, at least those of the last /diagnostics
+    let cam = &report["camera"];
+    assert_eq!(i64_of(&cam["rejected_format"]), 0, "{cam}");
+    assert!(i64_of(&cam["into_slot"]) >= received, "{cam}");
+    assert!(i64_of(&cam["received"]) <= frames.len() as i64, "{cam}");
+    assert!(i64_of(&cam["used"]) >= estimates, "{cam}");
+    assert!(i64_of(&cam["dropped_stale"]) >= dropped_stale, "{cam}");
+    assert_eq!(
+        i64_of(&cam["received"]),
+        i64_of(&cam["used"])
+            + i64_of(&cam["dropped_not_newest"])
+            + i64_of(&cam["dropped_stale"])
+            + i64_of(&cam["decode_errors"])
+            + i64_of(&cam["inference_errors"])
+            + i64_of(&cam["pending"])
+            + i64_of(&cam["rejected_format"]),
+        "the run report's camera frames add up: {cam}"
+    );
     assert!(
         dropped_stale as f64 >= bursts.len() as f64 / 4.0,
         "dropped_stale {dropped_stale} for {} stale bursts of {STALE_RUN} frames",

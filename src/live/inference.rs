@@ -10,7 +10,7 @@ use super::crop_tap::CropTap;
 use crate::can::clock::monotonic_ns;
 use crate::node::{
     CompressedCodec, ControlInput, InferenceLoop, NodeParams, PayloadKind, Perception,
-    PerceptionStep,
+    PerceptionCounters, PerceptionStep,
 };
 use crate::time::MonoTime;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -27,7 +27,7 @@ pub fn spawn(
     params: &NodeParams,
     stop: &Arc<AtomicBool>,
     crop: Option<CropTap>,
-) -> std::io::Result<std::thread::JoinHandle<()>> {
+) -> std::io::Result<std::thread::JoinHandle<PerceptionCounters>> {
     let (shared, stop) = (Arc::clone(shared), Arc::clone(stop));
     let inference = InferenceLoop::new(perception, params.inference_period_ns());
     let period = Duration::from_nanos(params.inference_period_ns());
@@ -38,6 +38,7 @@ pub fn spawn(
 
 /// Runs until `stop` is set: the core's [`InferenceLoop`], with the slot
 /// behind the camera callback's mutex and the stages on the monotonic clock.
+/// Returns the final counters (the run report's camera figures).
 pub fn run(
     mut inference: InferenceLoop,
     shared: Arc<SharedSlot>,
@@ -45,14 +46,15 @@ pub fn run(
     period: Duration,
     stop: Arc<AtomicBool>,
     crop: Option<CropTap>,
-) {
+) -> PerceptionCounters {
     let mut restart_bands = [false; 2];
+    let mut last = PerceptionCounters::default();
     while !stop.load(Ordering::Relaxed) {
         // Take the newest frame if the gate admits it; else wait for the
         // next one (at most a period, to keep checking `stop`).
         let (taken, stats) = {
             let Ok(mut slot) = shared.slot.lock() else {
-                return;
+                return last;
             };
             let mut taken = inference.take(&mut slot);
             if !taken {
@@ -60,11 +62,12 @@ pub fn run(
                     taken = inference.take(&mut s);
                     slot = s;
                 } else {
-                    return;
+                    return last;
                 }
             }
             (taken, slot.stats())
         };
+        last = inference.counters(stats);
         if !taken {
             continue;
         }
@@ -82,8 +85,13 @@ pub fn run(
         if let Some(input) = step.as_ref().and_then(PerceptionStep::control_input) {
             let _ = tx.try_send(input);
         }
-        let _ = tx.try_send(ControlInput::PerceptionCounters(inference.counters(stats)));
+        last = inference.counters(stats);
+        let _ = tx.try_send(ControlInput::PerceptionCounters(last));
     }
+    if let Ok(slot) = shared.slot.lock() {
+        last = inference.counters(slot.stats());
+    }
+    last
 }
 
 /// Logs whether the camera's JPEGs carry restart markers, which decide how

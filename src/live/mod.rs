@@ -84,14 +84,64 @@ pub struct RunOptions {
 /// What a run did, printed on exit.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct RunReport {
-    pub frames_in: u64,
-    pub frames_out: u64,
+    /// CAN frames received / sent by the control loop.
+    pub can_frames_in: u64,
+    pub can_frames_out: u64,
+    /// Camera frames: received, used, dropped by reason.
+    pub camera: CameraReport,
     pub commands_published: u64,
     pub interventions: u64,
-    pub camera_rejected: u64,
     pub preprocess: crate::node::control::StageLatency,
     pub inference: crate::node::control::StageLatency,
     pub end_to_end: crate::node::control::StageLatency,
+}
+
+/// The camera frames of a run: every message the camera callback got is
+/// either `rejected_format` or went into the slot (`into_slot`); of
+/// those, `used` gave a steering estimate, and the others were dropped for
+/// one reason each (`not_newest`: overwritten or not taken by the rate gate
+/// before the next frame; `stale`: too old; `decode_errors`;
+/// `inference_errors`; `pending`: still in the slot at the end).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct CameraReport {
+    pub received: u64,
+    pub rejected_format: u64,
+    pub into_slot: u64,
+    pub used: u64,
+    pub dropped_not_newest: u64,
+    pub dropped_stale: u64,
+    pub decode_errors: u64,
+    pub inference_errors: u64,
+    pub pending: u64,
+    /// `FrameSeen` inputs the control loop's full channel dropped (the
+    /// frame itself still reached the slot).
+    pub control_inputs_dropped: u64,
+}
+
+impl CameraReport {
+    pub fn new(
+        c: &crate::node::PerceptionCounters,
+        rejected_format: u64,
+        inputs_dropped: u64,
+    ) -> Self {
+        let accounted = c.estimates
+            + c.dropped_not_newest
+            + c.dropped_stale
+            + c.decode_errors
+            + c.inference_errors;
+        Self {
+            received: c.frames_received + rejected_format,
+            rejected_format,
+            into_slot: c.frames_received,
+            used: c.estimates,
+            dropped_not_newest: c.dropped_not_newest,
+            dropped_stale: c.dropped_stale,
+            decode_errors: c.decode_errors,
+            inference_errors: c.inference_errors,
+            pending: c.frames_received.saturating_sub(accounted),
+            control_inputs_dropped: inputs_dropped,
+        }
+    }
 }
 
 /// Runs the live node until stopped: build, start, run, shut down. Returns
@@ -172,7 +222,7 @@ struct Started {
     shared: Arc<SharedSlot>,
     rejects: Arc<CameraRejects>,
     stop: Arc<AtomicBool>,
-    inference: JoinHandle<()>,
+    inference: JoinHandle<crate::node::PerceptionCounters>,
     outputs: JoinHandle<outputs::OutputReport>,
     tap: Option<JoinHandle<()>>,
     crop: Option<JoinHandle<()>>,
@@ -314,7 +364,7 @@ impl Started {
     fn shut_down(self, report: ControlLoopReport) -> RunReport {
         self.stop.store(true, Ordering::Relaxed);
         self.shared.fresh.notify_all();
-        let _ = self.inference.join();
+        let perception = self.inference.join().unwrap_or_default();
         if let Some(t) = self.crop {
             let _ = t.join();
         }
@@ -337,11 +387,15 @@ impl Started {
         }
         self.ros.shutdown();
         RunReport {
-            frames_in: report.run.frames_in + report.shutdown.frames_in,
-            frames_out: report.run.frames_out + report.shutdown.frames_out,
+            can_frames_in: report.run.frames_in + report.shutdown.frames_in,
+            can_frames_out: report.run.frames_out + report.shutdown.frames_out,
+            camera: CameraReport::new(
+                &perception,
+                self.rejects.bad_format.load(Ordering::Relaxed),
+                self.rejects.inputs_dropped.load(Ordering::Relaxed),
+            ),
             commands_published: out_report.commands,
             interventions: out_report.interventions,
-            camera_rejected: self.rejects.bad_format.load(Ordering::Relaxed),
             preprocess: pre_l,
             inference: inf_l,
             end_to_end: e2e_l,
@@ -432,5 +486,53 @@ async fn stop_signal(duration: Option<Duration>) {
             }
         }
         None => sig.await,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::node::PerceptionCounters;
+
+    /// Issue 17, defect 2: the exit report counts camera frames (received,
+    /// used, dropped by reason), not only CAN frames.
+    #[test]
+    fn the_run_report_accounts_for_every_camera_frame() {
+        let c = PerceptionCounters {
+            frames_received: 300,
+            dropped_not_newest: 170,
+            dropped_stale: 8,
+            decode_errors: 2,
+            inference_errors: 1,
+            estimates: 118,
+        };
+        let r = CameraReport::new(&c, 5, 0);
+        assert_eq!(r.received, 305);
+        assert_eq!(r.rejected_format, 5);
+        assert_eq!(r.used, 118);
+        assert_eq!(r.pending, 1);
+        assert_eq!(
+            r.used
+                + r.dropped_not_newest
+                + r.dropped_stale
+                + r.decode_errors
+                + r.inference_errors
+                + r.pending
+                + r.rejected_format,
+            r.received
+        );
+        let v = serde_json::to_value(RunReport {
+            can_frames_in: 1,
+            can_frames_out: 2,
+            camera: r,
+            commands_published: 118,
+            interventions: 0,
+            preprocess: Default::default(),
+            inference: Default::default(),
+            end_to_end: Default::default(),
+        })
+        .unwrap();
+        assert_eq!(v["camera"]["dropped_stale"], 8);
+        assert_eq!(v["can_frames_out"], 2);
     }
 }

@@ -110,13 +110,34 @@ pub fn diagnostics_msg(d: &Diagnostics) -> DiagnosticArray {
         // the same over the last `recent_window_s` (60 s): the totals
         // above count from the start and hide drift and recent trouble
         kv("latency_window_s", f(d.recent_window_s)),
-        kv("inference_latency_p50_ms_60s", f(d.inference_recent.p50_us / 1e3)),
-        kv("inference_latency_p99_ms_60s", f(d.inference_recent.p99_us / 1e3)),
-        kv("preprocess_latency_p50_ms_60s", f(d.preprocess_recent.p50_us / 1e3)),
-        kv("preprocess_latency_p99_ms_60s", f(d.preprocess_recent.p99_us / 1e3)),
-        kv("end_to_end_latency_p50_ms_60s", f(d.end_to_end_recent.p50_us / 1e3)),
-        kv("end_to_end_latency_p99_ms_60s", f(d.end_to_end_recent.p99_us / 1e3)),
-        kv("end_to_end_latency_max_ms_60s", f(d.end_to_end_recent.max_us / 1e3)),
+        kv(
+            "inference_latency_p50_ms_60s",
+            f(d.inference_recent.p50_us / 1e3),
+        ),
+        kv(
+            "inference_latency_p99_ms_60s",
+            f(d.inference_recent.p99_us / 1e3),
+        ),
+        kv(
+            "preprocess_latency_p50_ms_60s",
+            f(d.preprocess_recent.p50_us / 1e3),
+        ),
+        kv(
+            "preprocess_latency_p99_ms_60s",
+            f(d.preprocess_recent.p99_us / 1e3),
+        ),
+        kv(
+            "end_to_end_latency_p50_ms_60s",
+            f(d.end_to_end_recent.p50_us / 1e3),
+        ),
+        kv(
+            "end_to_end_latency_p99_ms_60s",
+            f(d.end_to_end_recent.p99_us / 1e3),
+        ),
+        kv(
+            "end_to_end_latency_max_ms_60s",
+            f(d.end_to_end_recent.max_us / 1e3),
+        ),
         kv("interventions", d.interventions),
         kv("watchdog_trips", d.watchdog_trips),
         kv("can_send_errors", d.can_send_errors),
