@@ -15,7 +15,8 @@ use e2e_steer::config::Params;
 use e2e_steer::replay::engine::{DEFAULT_CAMERA_TOPIC, DEFAULT_CAN_TOPIC, DEFAULT_POSE_TOPIC};
 use e2e_steer::replay::outputs::{write_outputs, Written};
 use e2e_steer::replay::{
-    replay_bag, EngineOptions, PerceptionHalves, ReplayOutput, ReplaySlice, Topics,
+    drops_by_reason, replay_bag, EngineOptions, FrameStatus, PerceptionHalves, ReplayOutput,
+    ReplaySlice, Topics,
 };
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
@@ -281,45 +282,35 @@ fn ms(v: Option<u64>) -> String {
 }
 
 /// Rows of the summary: (label, value per replay).
-fn rows(d: &[Done]) -> Vec<(&'static str, Vec<String>)> {
+fn rows(d: &[Done]) -> Vec<(String, Vec<String>)> {
     let col = |f: &dyn Fn(&Done) -> String| d.iter().map(f).collect::<Vec<_>>();
-    let dropped = |d: &Done, reason: &str| {
-        d.written
-            .metrics
-            .frames_dropped
-            .get(reason)
-            .copied()
-            .unwrap_or(0)
-            .to_string()
-    };
-    vec![
+    let mut rows: Vec<(String, Vec<String>)> = vec![
         (
-            "recording [s]",
+            "recording [s]".into(),
             col(&|d| format!("{:.3}", d.output.span_ns() as f64 * 1e-9)),
         ),
         (
-            "camera frames",
+            "camera frames".into(),
             col(&|d| d.written.metrics.frames_total.to_string()),
         ),
         (
-            "frames used",
+            "frames used".into(),
             col(&|d| d.written.metrics.frames_used.to_string()),
         ),
-        ("dropped: not newest", col(&|d| dropped(d, "not_newest"))),
-        ("dropped: stale", col(&|d| dropped(d, "stale"))),
-        (
-            "dropped: other",
-            col(&|d| {
-                let m = &d.written.metrics;
-                let other: u64 = m
-                    .frames_dropped
-                    .iter()
-                    .filter(|(k, _)| *k != "not_newest" && *k != "stale")
-                    .map(|(_, v)| v)
-                    .sum();
-                other.to_string()
-            }),
-        ),
+    ];
+    // one line per reason (decode errors, unsupported encodings and the
+    // frame still waiting at the end are different things)
+    let drops: Vec<_> = d
+        .iter()
+        .map(|d| drops_by_reason(&d.output.frames))
+        .collect();
+    for (i, status) in FrameStatus::DROPS.iter().enumerate() {
+        rows.push((
+            format!("dropped: {}", status.label()),
+            drops.iter().map(|r| r[i].count.to_string()).collect(),
+        ));
+    }
+    let rest: Vec<(&'static str, Vec<String>)> = vec![
         (
             "MAE model [deg]",
             col(&|d| deg(d.written.metrics.model_error.mae_rad)),
@@ -375,7 +366,9 @@ fn rows(d: &[Done]) -> Vec<(&'static str, Vec<String>)> {
             "throughput [x real time]",
             col(&|d| num(d.written.timing.speedup(), 1)),
         ),
-    ]
+    ];
+    rows.extend(rest.into_iter().map(|(l, v)| (l.to_string(), v)));
+    rows
 }
 
 /// Median of one stage of the perception step (0: decode + pre-process, 1: inference).
@@ -416,6 +409,26 @@ fn print_table(d: &[Done]) {
         println!("{line}");
     }
     for done in d {
+        for c in drops_by_reason(&done.output.frames) {
+            let first = c.first_stamp_ns.filter(|_| {
+                matches!(
+                    c.status,
+                    FrameStatus::DecodeError
+                        | FrameStatus::InferenceError
+                        | FrameStatus::Unsupported
+                )
+            });
+            if let Some(stamp) = first {
+                println!(
+                    "{}: first {} at frame stamp {}.{:09} s ({} in all)",
+                    done.name,
+                    c.status.label(),
+                    stamp / 1_000_000_000,
+                    stamp % 1_000_000_000,
+                    c.count
+                );
+            }
+        }
         println!("{}: outputs in {}", done.name, done.out_dir.display());
     }
 }

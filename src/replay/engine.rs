@@ -144,6 +144,58 @@ impl FrameStatus {
     }
 }
 
+impl FrameStatus {
+    /// Every way a frame can be dropped, in the order the console summary
+    /// lists them.
+    pub const DROPS: [FrameStatus; 6] = [
+        Self::NotNewest,
+        Self::Stale,
+        Self::DecodeError,
+        Self::InferenceError,
+        Self::Unsupported,
+        Self::EndOfReplay,
+    ];
+
+    /// The console summary's label.
+    pub const fn label(self) -> &'static str {
+        match self {
+            Self::Used => "used",
+            Self::NotNewest => "not newest",
+            Self::Stale => "stale",
+            Self::DecodeError => "decode error",
+            Self::InferenceError => "inference error",
+            Self::Unsupported => "unsupported format",
+            Self::EndOfReplay => "end of replay",
+        }
+    }
+}
+
+/// How many frames were dropped for one reason, and the header stamp of
+/// the first of them (to find it in the recording).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct DropCount {
+    pub status: FrameStatus,
+    pub count: u64,
+    pub first_stamp_ns: Option<u64>,
+}
+
+/// The drops of `frames` by reason, one entry per reason of
+/// [`FrameStatus::DROPS`] (zero counts included), first stamps in log order.
+pub fn drops_by_reason(frames: &[ReplayFrame]) -> Vec<DropCount> {
+    FrameStatus::DROPS
+        .iter()
+        .map(|&status| {
+            let mut of = frames.iter().filter(|f| f.status == status);
+            let first = of.next();
+            DropCount {
+                status,
+                count: first.map_or(0, |_| 1 + of.count() as u64),
+                first_stamp_ns: first.map(|f| f.stamp_ns),
+            }
+        })
+        .collect()
+}
+
 /// One camera frame of the replay.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ReplayFrame {
@@ -790,4 +842,63 @@ pub struct StepTimed {
     pub compute_ns: u64,
     /// (decode + pre-process, inference) wall time, ns, when both ran.
     pub stage_ns: Option<(u64, u64)>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(stamp_ns: u64, status: FrameStatus) -> ReplayFrame {
+        ReplayFrame {
+            stamp_ns,
+            log_ns: stamp_ns + 5,
+            status,
+            tick_ns: None,
+            age_ns: None,
+            model_angle_rad: None,
+            setpoint_rad: None,
+            cmd_position_rad: None,
+            node_engaged: None,
+            ground_truth_rad: None,
+            speed_m_s: None,
+            recorded_engaged: None,
+            compute_ns: None,
+            stage_ns: None,
+        }
+    }
+
+    /// Issue 17, defect 6: decode errors, unsupported encodings and the
+    /// end of the replay are counted apart (not lumped as "other"), each
+    /// with the stamp of its first frame.
+    #[test]
+    fn drops_are_counted_per_reason_with_the_first_stamp() {
+        use FrameStatus::*;
+        let frames = [
+            frame(10, Used),
+            frame(20, DecodeError),
+            frame(30, NotNewest),
+            frame(40, Unsupported),
+            frame(50, DecodeError),
+            frame(60, Used),
+            frame(70, EndOfReplay),
+        ];
+        let d = drops_by_reason(&frames);
+        let get = |s: FrameStatus| *d.iter().find(|c| c.status == s).unwrap();
+        assert_eq!(d.len(), 6);
+        assert_eq!(
+            get(DecodeError),
+            DropCount {
+                status: DecodeError,
+                count: 2,
+                first_stamp_ns: Some(20)
+            }
+        );
+        assert_eq!(get(Unsupported).count, 1);
+        assert_eq!(get(Unsupported).first_stamp_ns, Some(40));
+        assert_eq!(get(EndOfReplay).count, 1);
+        assert_eq!(get(Stale).count, 0);
+        assert_eq!(get(Stale).first_stamp_ns, None);
+        assert_eq!(get(InferenceError).count, 0);
+        assert_eq!(get(NotNewest).first_stamp_ns, Some(30));
+    }
 }

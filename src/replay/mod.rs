@@ -22,7 +22,8 @@ pub mod run;
 pub mod series;
 
 pub use engine::{
-    EngineOptions, FrameStatus, ReplayEngine, ReplayFrame, ReplayOutput, Topics, TxFrame,
+    drops_by_reason, DropCount, EngineOptions, FrameStatus, ReplayEngine, ReplayFrame,
+    ReplayOutput, Topics, TxFrame,
 };
 pub use report::{write_reports, FrameRecord, Metrics, Timing};
 pub use run::{perception_from_params, replay_bag, PerceptionHalves, ReplayError, ReplaySlice};

@@ -33,7 +33,49 @@ pub struct Perception {
     max_frame_age_ns: u64,
     counters: PerceptionCounters,
     last_error: Option<String>,
-    last_error_log_ns: Option<u64>,
+    /// Logging of decode and inference failures, each on its own.
+    failure_log: [FailureLog; 2],
+}
+
+/// When to log the failures of one kind: the first one at once, with its
+/// frame stamp; later ones at most once a second, with the stamp of the
+/// frame logged and how many were not logged since.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct FailureLog {
+    /// Stamp of the first failing frame.
+    pub first_stamp: Option<RosTime>,
+    pub count: u64,
+    last_log_ns: Option<u64>,
+    suppressed: u64,
+}
+
+impl FailureLog {
+    /// A failure at `now_ns` of the frame stamped `stamp`: `Some(n)` if it
+    /// should be logged now, `n` being the failures left unlogged since
+    /// the last line.
+    pub fn note(&mut self, stamp: RosTime, now_ns: u64) -> Option<u64> {
+        self.count += 1;
+        if self.first_stamp.is_none() {
+            self.first_stamp = Some(stamp);
+        }
+        let due = self
+            .last_log_ns
+            .is_none_or(|t| now_ns.saturating_sub(t) >= 1_000_000_000);
+        if due {
+            self.last_log_ns = Some(now_ns);
+            Some(std::mem::take(&mut self.suppressed))
+        } else {
+            self.suppressed += 1;
+            None
+        }
+    }
+}
+
+fn failure_index(f: PerceptionFailure) -> usize {
+    match f {
+        PerceptionFailure::Decode => 0,
+        PerceptionFailure::Inference => 1,
+    }
 }
 
 impl Perception {
@@ -44,7 +86,7 @@ impl Perception {
             max_frame_age_ns,
             counters: PerceptionCounters::default(),
             last_error: None,
-            last_error_log_ns: None,
+            failure_log: [FailureLog::default(); 2],
         }
     }
 
@@ -68,6 +110,11 @@ impl Perception {
     /// The last decode or inference error, for diagnostics.
     pub fn last_error(&self) -> Option<&str> {
         self.last_error.as_deref()
+    }
+
+    /// The failures of one kind so far (count, first frame stamp).
+    pub fn failures(&self, kind: PerceptionFailure) -> FailureLog {
+        self.failure_log[failure_index(kind)]
     }
 
     /// Processes one frame taken from the slot at `now`. `stage` gives the
@@ -111,7 +158,7 @@ impl Perception {
             Err(e) => {
                 self.counters.decode_errors += 1;
                 let msg = e.to_string();
-                self.note_error(msg, now_ns);
+                self.note_error(PerceptionFailure::Decode, msg, meta.stamp_ns, now_ns);
                 return Some(PerceptionStep::Failed {
                     stamp_ns: meta.stamp_ns,
                     failure: PerceptionFailure::Decode,
@@ -150,7 +197,7 @@ impl Perception {
                     }
                     .to_string(),
                 };
-                self.note_error(msg, now_ns);
+                self.note_error(PerceptionFailure::Inference, msg, meta.stamp_ns, now_ns);
                 Some(PerceptionStep::Failed {
                     stamp_ns: meta.stamp_ns,
                     failure: PerceptionFailure::Inference,
@@ -159,16 +206,49 @@ impl Perception {
         }
     }
 
-    /// Keeps the error and logs it at most once a second (logging must not
-    /// slow the hot path down when every frame fails).
-    fn note_error(&mut self, msg: String, now_ns: u64) {
-        let due = self
-            .last_error_log_ns
-            .is_none_or(|t| now_ns.saturating_sub(t) >= 1_000_000_000);
-        if due {
-            tracing::warn!(error = %msg, "perception failed");
-            self.last_error_log_ns = Some(now_ns);
+    /// Keeps the error and logs it with the frame's stamp: the first
+    /// failure of each kind at once, later ones at most once a second per
+    /// kind (logging must not slow the hot path down when every frame
+    /// fails, and a flood of decode errors must not hide the first
+    /// inference error).
+    fn note_error(&mut self, kind: PerceptionFailure, msg: String, stamp: RosTime, now_ns: u64) {
+        let log = &mut self.failure_log[failure_index(kind)];
+        if let Some(unlogged) = log.note(stamp, now_ns) {
+            let first = log.count == 1;
+            tracing::warn!(
+                reason = ?kind,
+                stamp_s = stamp.ns() as f64 * 1e-9,
+                first,
+                failures = log.count,
+                unlogged,
+                error = %msg,
+                "perception failed"
+            );
         }
         self.last_error = Some(msg);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Issue 17, defect 6: each kind of failure is logged on its own, the
+    /// first one at once with its frame stamp.
+    #[test]
+    fn each_failure_kind_logs_its_first_frame_at_once() {
+        let mut decode = FailureLog::default();
+        let mut inference = FailureLog::default();
+        let s = RosTime::from_ns;
+        assert_eq!(decode.note(s(100), 0), Some(0));
+        assert_eq!(decode.note(s(200), 1_000), None);
+        assert_eq!(decode.note(s(300), 2_000), None);
+        // an inference failure in the same second is still logged
+        assert_eq!(inference.note(s(400), 3_000), Some(0));
+        // a second later, decode logs again and says what it skipped
+        assert_eq!(decode.note(s(500), 1_000_000_000), Some(2));
+        assert_eq!(decode.first_stamp, Some(s(100)));
+        assert_eq!(decode.count, 4);
+        assert_eq!(inference.first_stamp, Some(s(400)));
     }
 }
