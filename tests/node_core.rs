@@ -30,6 +30,14 @@ struct Bench {
     seq: u64,
 }
 
+impl Drop for Bench {
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            self.assert_no_tx_violation();
+        }
+    }
+}
+
 impl Bench {
     fn new() -> Self {
         Self::with_params(&ControlCoreParams::default())
@@ -74,6 +82,17 @@ impl Bench {
                 self.outputs.push(o);
             }
         }
+    }
+
+    /// The transmit check refuses nothing the real upstream code sends.
+    fn assert_no_tx_violation(&self) {
+        assert_eq!(
+            self.core.tx_check().violations(),
+            0,
+            "{:?}",
+            self.core.tx_check().last_violation()
+        );
+        assert!(self.core.tx_check().checked() > 0);
     }
 
     fn record(&mut self, f: &CanFrame, now: u64) {

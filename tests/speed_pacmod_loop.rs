@@ -13,7 +13,7 @@ use e2e_steer::pacmod::engagement::{
 };
 use e2e_steer::pacmod::params::PacmodParams;
 use e2e_steer::pacmod::sim::{PacmodSim, SimParams};
-use e2e_steer::pacmod::{Codec, DbcVersion, Message};
+use e2e_steer::pacmod::{Codec, DbcVersion, Message, TxCheck, TxCheckParams};
 use e2e_steer::speed::{
     LongitudinalPlant, PlantParams, SpeedCore, SpeedDisengageCause, SpeedParams,
 };
@@ -67,6 +67,8 @@ fn run(seconds: f64, pose_offset: impl Fn(f64) -> f64) -> Log {
     let mut sim = PacmodSim::with_plant(SimParams::default(), plant, 0);
     let mut ctrl = PacmodController::new(PacmodParams::default(), 0);
     let codec = Codec::new(DbcVersion::V3_4);
+    // the transmit check, as the node core applies it (pedals in use)
+    let mut check = TxCheck::new(TxCheckParams::new(&PacmodParams::default(), 4.5, true));
     let mut log = Log::default();
     let (mut last_accel, mut last_brake) = (0.0f64, 0.0f64);
     let mut next_tick = 0u64;
@@ -79,6 +81,7 @@ fn run(seconds: f64, pose_offset: impl Fn(f64) -> f64) -> Log {
             if let Ok(Message::VehicleSpeedRpt(r)) = codec.decode(&f) {
                 core.on_speed_report(r.speed_m_s, r.valid, t);
             }
+            check.on_rx(&f, t);
             ctrl.handle_frame(&f, t);
         }
         if t >= next_tick {
@@ -101,13 +104,22 @@ fn run(seconds: f64, pose_offset: impl Fn(f64) -> f64) -> Log {
             // The operator engages once reports flow.
             if t_s >= 0.5 && !engage_requested {
                 engage_requested = true;
+                check.engage_requested();
                 ctrl.request_engage(t);
             }
             let v = sim.plant().speed_m_s();
             log.samples
                 .push((t_s, v, limits.clipped(expert), out.target.speed_m_s));
         }
+        if !ctrl.state().is_armed() {
+            check.disarmed();
+        }
         while let Some(f) = ctrl.poll_transmit(t) {
+            assert_eq!(
+                check.check(&f, ctrl.state().is_armed(), t),
+                Ok(()),
+                "the transmit check refused the real speed controller's frame {f:?} at {t}"
+            );
             check_pedal_frame(
                 &codec,
                 &f,

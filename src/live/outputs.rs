@@ -82,7 +82,11 @@ fn kv(key: &str, value: impl ToString) -> KeyValue {
 /// `/diagnostics` from one snapshot (level WARN while not engaged and
 /// ERROR after watchdog trips or CAN errors in the snapshot).
 pub fn diagnostics_msg(d: &Diagnostics) -> DiagnosticArray {
-    let level = if d.can_send_errors > 0 || d.can_bus_errors > 0 || d.watchdog_trips > 0 {
+    let level = if d.can_send_errors > 0
+        || d.can_bus_errors > 0
+        || d.watchdog_trips > 0
+        || d.tx_violations > 0
+    {
         2
     } else if d.state != crate::pacmod::EngagementState::Engaged {
         1
@@ -145,6 +149,7 @@ pub fn diagnostics_msg(d: &Diagnostics) -> DiagnosticArray {
         kv("can_rx_frames", d.can_rx_frames),
         kv("can_tx_frames", d.can_tx_frames),
         kv("setpoints_limited", d.setpoints_limited),
+        kv("tx_violations", d.tx_violations),
         kv(
             "command_whiteness_deg_s",
             d.command_whiteness_deg_s.map_or("nan".to_string(), f),

@@ -31,6 +31,8 @@ pub mod camera;
 pub mod can;
 pub mod config;
 pub mod control;
+#[cfg(feature = "fault-injection")]
+pub mod fault_injection;
 pub mod metrics;
 pub mod model;
 pub mod msgs;

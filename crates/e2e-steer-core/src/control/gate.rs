@@ -76,6 +76,8 @@ pub struct SafetyGate {
     clamped: u64,
     rate_limited: u64,
     rejected_non_finite: u64,
+    #[cfg(feature = "fault-injection")]
+    pub(crate) no_clamp: bool,
 }
 
 impl SafetyGate {
@@ -86,6 +88,8 @@ impl SafetyGate {
             clamped: 0,
             rate_limited: 0,
             rejected_non_finite: 0,
+            #[cfg(feature = "fault-injection")]
+            no_clamp: false,
         }
     }
 
@@ -106,6 +110,8 @@ impl SafetyGate {
             return self.reject_non_finite();
         }
         let max = self.params.max_angle_rad;
+        #[cfg(feature = "fault-injection")]
+        let max = if self.no_clamp { f64::MAX } else { max };
         let mut out = angle_rad.clamp(-max, max);
         let mut limited = false;
         if out != angle_rad {

@@ -109,6 +109,13 @@ impl LateralControl {
 
     /// Forget history (after a disengagement): the next output starts afresh
     /// from `measured_rad`, so nothing remembered from before the gap leaks in.
+    /// Plants a bug (tests of the transmit check only).
+    #[cfg(feature = "fault-injection")]
+    pub fn inject_fault(&mut self, fault: crate::fault_injection::UpstreamFault) {
+        use crate::fault_injection::UpstreamFault as F;
+        self.gate.no_clamp = matches!(fault, F::GateNoClamp | F::NoPositionClamp);
+    }
+
     pub fn reset(&mut self, measured_rad: f64, now_ns: u64) {
         self.smoother.reset();
         self.gate.reset(measured_rad, now_ns);

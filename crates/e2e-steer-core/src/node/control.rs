@@ -19,7 +19,7 @@ use crate::control::{ControlParams, GateOutcome, LateralControl};
 use crate::metrics::{LatencyHistogram, RecentLatency, WindowedWhiteness};
 use crate::pacmod::{
     DisengageRequest, EngagementState, Message, MessageKind, PacmodController, PacmodEvent,
-    PacmodParams,
+    PacmodParams, TxCheck, TxCheckParams, TxViolation,
 };
 use crate::speed::{SpeedCore, SpeedDisengageCause};
 use crate::time::{MonoTime, RosTime};
@@ -98,6 +98,9 @@ pub enum NodeDisengageCause {
     NonFiniteAngle,
     /// The speed core lost the route or the speed report.
     Speed(SpeedDisengageCause),
+    /// The independent transmit check refused a frame (it was replaced by
+    /// the disengage).
+    TxCheck(TxViolation),
 }
 
 /// What one accepted estimate became.
@@ -139,6 +142,8 @@ pub struct Diagnostics {
     pub can_tx_frames: u64,
     pub outputs_dropped: u64,
     pub setpoints_limited: u64,
+    /// Frames the transmit check refused (and replaced by the disengage).
+    pub tx_violations: u64,
     pub command_whiteness_deg_s: Option<f64>,
     /// Camera frame received -> pre-processed.
     pub preprocess: StageLatency,
@@ -236,6 +241,9 @@ pub struct ControlCore {
     forecast: SetpointForecast,
     /// `ControlInput::Shutdown` was handled.
     shutting_down: bool,
+    /// Every frame that leaves the core passes it (`pacmod::tx_check`).
+    tx_check: TxCheck,
+    tx_violation_logged_ns: Option<u64>,
 }
 
 impl ControlCore {
@@ -244,6 +252,7 @@ impl ControlCore {
     pub fn new(params: &ControlCoreParams, speed: Option<SpeedCore>, now_ns: u64) -> Self {
         let n = &params.node;
         let speed_period_ns = params.pacmod.command_period_ms.max(1) * 1_000_000;
+        let longitudinal = speed.is_some();
         Self {
             pacmod: PacmodController::new(params.pacmod.clone(), now_ns),
             speed,
@@ -275,6 +284,12 @@ impl ControlCore {
             frame_gate: FrameRateGate::new(n.inference_period_ns()),
             forecast: SetpointForecast::default(),
             shutting_down: false,
+            tx_check: TxCheck::new(TxCheckParams::new(
+                &params.pacmod,
+                params.control.gate.max_angle_rad,
+                longitudinal,
+            )),
+            tx_violation_logged_ns: None,
         }
     }
 
@@ -302,6 +317,16 @@ impl ControlCore {
     pub fn latency(&self) -> &LatencyStages {
         &self.latency
     }
+    pub fn tx_check(&self) -> &TxCheck {
+        &self.tx_check
+    }
+
+    /// Plants a bug upstream of the transmit check (its tests only).
+    #[cfg(feature = "fault-injection")]
+    pub fn inject_upstream_fault(&mut self, fault: crate::fault_injection::UpstreamFault) {
+        self.lateral.inject_fault(fault);
+        self.pacmod.inject_fault(fault);
+    }
 
     fn push_output(&mut self, out: NodeOutput) {
         if self.outputs.len() >= OUTPUT_CAPACITY {
@@ -312,7 +337,9 @@ impl ControlCore {
     }
 
     fn disengage(&mut self, cause: NodeDisengageCause, now_ns: u64) {
-        if !self.pacmod.state().is_armed() {
+        // A refused frame is reported whatever the state (ENABLE=1 while
+        // disengaged is exactly what the check is for).
+        if !self.pacmod.state().is_armed() && !matches!(cause, NodeDisengageCause::TxCheck(_)) {
             return;
         }
         let req = match cause {
@@ -322,6 +349,7 @@ impl ControlCore {
                 DisengageRequest::InferenceError
             }
             NodeDisengageCause::Speed(_) => DisengageRequest::SpeedControl,
+            NodeDisengageCause::TxCheck(_) => DisengageRequest::TxCheck,
         };
         tracing::warn!(?cause, "node core disengages");
         self.pacmod.request_disengage(req, now_ns);
@@ -341,6 +369,9 @@ impl ControlCore {
             self.lateral.reset(measured, now_ns);
         } else if !armed && self.was_armed {
             self.watchdog.disarm();
+        }
+        if !armed {
+            self.tx_check.disarmed();
         }
         self.was_armed = armed;
         while let Some(ev) = self.pacmod.poll_event() {
@@ -450,6 +481,7 @@ impl ControlCore {
             can_tx_frames: self.tx_frames,
             outputs_dropped: self.outputs_dropped,
             setpoints_limited: self.setpoints_limited,
+            tx_violations: self.tx_check.violations(),
             command_whiteness_deg_s: self.whiteness.value(now_ns),
             preprocess: StageLatency::of(&self.latency.preprocess),
             inference: StageLatency::of(&self.latency.inference),
@@ -495,6 +527,7 @@ impl Endpoint for ControlCore {
         // The node's own watchdogs first, so that a silent camera is reported
         // as such even when a report is what wakes the loop up.
         self.check_watchdog(now_ns);
+        self.tx_check.on_rx(&frame.frame, now_ns);
         let report = self.pacmod.handle_frame(&frame.frame, now_ns);
         if let (Some(speed), Some(Message::VehicleSpeedRpt(r))) = (self.speed.as_mut(), report) {
             speed.on_speed_report(r.speed_m_s, r.valid, now_ns);
@@ -529,7 +562,12 @@ impl Endpoint for ControlCore {
                     speed.on_pose(x_m, y_m, yaw_rad, now_ns);
                 }
             }
-            ControlInput::Engage(true) => self.pacmod.request_engage(now_ns),
+            ControlInput::Engage(true) => {
+                // the check's own latch; cleared again at once (sync_state)
+                // if the controller refuses the request
+                self.tx_check.engage_requested();
+                self.pacmod.request_engage(now_ns)
+            }
             ControlInput::Engage(false) => self
                 .pacmod
                 .request_disengage(DisengageRequest::Operator, now_ns),
@@ -555,6 +593,29 @@ impl Endpoint for ControlCore {
         // `watchdog`): a silent camera is reported as such.
         self.check_watchdog(now_ns);
         let f = self.pacmod.poll_transmit(now_ns)?;
+        let armed = self.pacmod.state().is_armed();
+        let f = match self.tx_check.check(&f, armed, now_ns) {
+            Ok(()) => f,
+            Err(violation) => {
+                // never sent: the disengage goes out instead, and the node
+                // disengages with the check's own cause (logged at most
+                // once a second: a bug may refuse every frame)
+                let n = self.tx_check.violations();
+                if self
+                    .tx_violation_logged_ns
+                    .is_none_or(|t| now_ns.saturating_sub(t) >= DIAG_PERIOD_NS)
+                {
+                    self.tx_violation_logged_ns = Some(now_ns);
+                    tracing::error!(?violation, refused = ?f, violations = n, "transmit check refused a frame");
+                }
+                let r = self.tx_check.replacement(&f);
+                if let Err(v) = self.tx_check.check(&r, armed, now_ns) {
+                    tracing::error!(?v, "transmit check refused its own replacement");
+                }
+                self.disengage(NodeDisengageCause::TxCheck(violation), now_ns);
+                r
+            }
+        };
         self.tx_frames += 1;
         if f.id == self.pacmod.codec().id(MessageKind::SteeringCmd) {
             if let Some(recv) = self.pending_latency_recv_ns.take() {

@@ -12,6 +12,8 @@ use super::messages::*;
 use super::params::PacmodParams;
 use super::scheduler::{slew, CommandScheduler, CommandSlot};
 use crate::can::CanFrame;
+#[cfg(feature = "fault-injection")]
+use crate::fault_injection::UpstreamFault as F;
 use serde::Serialize;
 
 /// Counters for diagnostics (all monotonic).
@@ -95,6 +97,8 @@ pub struct PacmodController {
     pending_intervention: Option<InterventionRecord>,
     counters: PacmodCounters,
     stats: EncodeStats,
+    #[cfg(feature = "fault-injection")]
+    fault: Option<crate::fault_injection::UpstreamFault>,
 }
 
 impl PacmodController {
@@ -144,8 +148,21 @@ impl PacmodController {
             pending_intervention: None,
             counters: PacmodCounters::default(),
             stats: EncodeStats::default(),
+            #[cfg(feature = "fault-injection")]
+            fault: None,
             params,
         }
+    }
+
+    /// Plants a bug (tests of the transmit check only).
+    #[cfg(feature = "fault-injection")]
+    pub fn inject_fault(&mut self, fault: crate::fault_injection::UpstreamFault) {
+        self.fault = Some(fault);
+    }
+
+    #[cfg(feature = "fault-injection")]
+    fn faulty(&self, f: crate::fault_injection::UpstreamFault) -> bool {
+        self.fault == Some(f)
     }
 
     pub fn params(&self) -> &PacmodParams {
@@ -368,7 +385,14 @@ impl PacmodController {
     pub fn poll_transmit(&mut self, now_ns: u64) -> Option<CanFrame> {
         self.update(now_ns);
         let slot = self.sched.poll(now_ns)?;
-        let flags = self.flags_for(slot, now_ns);
+        #[allow(unused_mut)]
+        let mut flags = self.flags_for(slot, now_ns);
+        #[cfg(feature = "fault-injection")]
+        {
+            if self.faulty(F::IgnoreOverridesBit) && flags.enable {
+                flags.ignore_overrides = true;
+            }
+        }
         if !flags.enable {
             self.disabled_sent |= 1 << slot as u8;
         }
@@ -380,7 +404,11 @@ impl PacmodController {
             }),
             CommandSlot::Brake => Message::BrakeCmd(PedalCmd {
                 flags,
-                pedal: if flags.enable { self.brake_pedal } else { 0.0 },
+                pedal: if flags.enable {
+                    self.brake_pedal()
+                } else {
+                    0.0
+                },
             }),
             CommandSlot::Shift => Message::ShiftCmd(ShiftCmd {
                 flags,
@@ -391,8 +419,24 @@ impl PacmodController {
                 signal: TurnSignal::None,
             }),
         };
+        #[cfg(feature = "fault-injection")]
+        let msg = match msg {
+            Message::SteeringCmd(_) if self.faulty(F::ForeignId) => Message::ShiftCmd(ShiftCmd {
+                flags,
+                gear: Gear::None,
+            }),
+            m => m,
+        };
         self.counters.tx_frames += 1;
         Some(self.codec.encode(&msg, &mut self.stats))
+    }
+
+    fn brake_pedal(&self) -> f64 {
+        #[cfg(feature = "fault-injection")]
+        if self.faulty(F::BothPedals) {
+            return self.accel_pedal;
+        }
+        self.brake_pedal
     }
 
     /// Disarmed, and every command in use has gone out with ENABLE=0 since:
@@ -442,6 +486,12 @@ impl PacmodController {
 
     fn steering_cmd(&mut self, flags: CommandFlags, now_ns: u64) -> SteeringCmd {
         let max = self.params.max_steering_wheel_angle_rad;
+        #[cfg(feature = "fault-injection")]
+        let max = if self.faulty(F::NoPositionClamp) {
+            30.0
+        } else {
+            max
+        };
         if self.state == EngagementState::Engaged {
             let dt_ns = self
                 .last_steer_tx_ns
@@ -454,6 +504,10 @@ impl PacmodController {
                 dt_s,
                 max,
             );
+            #[cfg(feature = "fault-injection")]
+            if self.faulty(F::NoSlew) {
+                self.commanded_rad = self.setpoint_rad.clamp(-max, max);
+            }
         } else {
             // Follow the wheel so that engaging never jumps it.
             let measured = self.measured_angle_rad().unwrap_or(self.commanded_rad);
@@ -464,16 +518,33 @@ impl PacmodController {
             };
         }
         self.last_steer_tx_ns = Some(now_ns);
+        #[allow(unused_mut)]
+        let mut rate = self.params.rotation_rate_rad_s;
+        #[cfg(feature = "fault-injection")]
+        if self.faulty(F::FastRotationRate) {
+            rate *= 2.0;
+        }
         SteeringCmd {
             flags,
             position_rad: self.commanded_rad,
-            rotation_rate_rad_s: self.params.rotation_rate_rad_s,
+            rotation_rate_rad_s: rate,
         }
     }
 
     fn flags_for(&mut self, slot: CommandSlot, now_ns: u64) -> CommandFlags {
+        #[cfg(feature = "fault-injection")]
+        if self.faulty(F::EnableWhileDisengaged) && self.state == EngagementState::Disengaged {
+            return CommandFlags {
+                enable: true,
+                ..Default::default()
+            };
+        }
         if !self.state.is_armed() {
             return CommandFlags::default();
+        }
+        #[cfg(feature = "fault-injection")]
+        if self.faulty(F::SkipHandshake) && self.engage_step[slot as usize] == STEP_CLEAR {
+            self.engage_step[slot as usize] = STEP_ENABLE;
         }
         let step = &mut self.engage_step[slot as usize];
         match *step {
@@ -640,7 +711,11 @@ impl PacmodController {
                 if let Some(r) = self.fault() {
                     return self.transition(S::Faulted, TransitionCause::Fault(r), now_ns);
                 }
-                if self.state == S::Engaged {
+                #[cfg(feature = "fault-injection")]
+                let ignore = self.faulty(F::IgnoreOverride);
+                #[cfg(not(feature = "fault-injection"))]
+                let ignore = false;
+                if self.state == S::Engaged && !ignore {
                     if let Some(r) = self.override_active() {
                         return self.transition(
                             S::Overridden,
@@ -653,7 +728,7 @@ impl PacmodController {
                     return self.transition(S::Disengaged, TransitionCause::SetpointStale, now_ns);
                 }
                 if self.state == S::Engaged {
-                    if let Some(r) = self.disabled_report() {
+                    if let Some(r) = self.disabled_report().filter(|_| !ignore) {
                         self.transition(S::Disengaged, TransitionCause::PacmodDisabled(r), now_ns);
                     }
                 } else if self.reports_show_enabled() {
@@ -679,6 +754,10 @@ impl PacmodController {
     }
 
     fn intervene(&mut self, cause: InterventionCause, now_ns: u64) {
+        #[cfg(feature = "fault-injection")]
+        if self.faulty(F::IgnoreOverride) {
+            return;
+        }
         if let Some(rec) = &mut self.pending_intervention {
             // Already disengaged: a later edge can only name the subsystem
             // behind a SYSTEM_OVERRIDE edge.

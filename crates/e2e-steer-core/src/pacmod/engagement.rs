@@ -42,6 +42,8 @@ pub enum DisengageRequest {
     InferenceError,
     /// No fresh steering estimate for the configured time.
     InferenceStall,
+    /// The independent transmit check refused a frame.
+    TxCheck,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]

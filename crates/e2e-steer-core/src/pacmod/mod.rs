@@ -13,7 +13,9 @@
 //! - [`sim`]: [`PacmodSim`], a simulated PACMod speaking the same frames;
 //! - [`endpoints`]: the controller and the simulator as CAN [`Endpoint`]s
 //!   (`crate::can::Endpoint`), so that any driver loop runs them;
-//! - [`traffic`]: a survey of PACMod traffic against the DBC version.
+//! - [`traffic`]: a survey of PACMod traffic against the DBC version;
+//! - [`tx_check`]: the independent transmit check every frame the node
+//!   sends passes through.
 //!
 //! The durable intervention log (file I/O) is an adapter, in the
 //! `e2e-steer` crate.
@@ -28,6 +30,7 @@ pub mod params;
 pub mod scheduler;
 pub mod sim;
 pub mod traffic;
+pub mod tx_check;
 
 pub use codec::{Codec, DbcVersion, DecodeError, EncodeStats, Sig};
 pub use controller::{PacmodController, PacmodCounters};
@@ -38,3 +41,4 @@ pub use intervention::{InterventionCause, InterventionRecord};
 pub use messages::*;
 pub use params::PacmodParams;
 pub use sim::{LongitudinalPlant, PacmodSim, SimFault, SimParams, SimplePlant};
+pub use tx_check::{TxCheck, TxCheckParams, TxViolation};
