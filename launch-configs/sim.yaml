@@ -17,6 +17,9 @@ e2e_steer:
     speed:
       enabled: false
     io:
+      # simulation only: any std_msgs/Bool true on /e2e_steer/engage engages
+      # (the car's lexus.yaml keeps the default, token)
+      engage_auth: open
       can_interface: vcan0
       intervention_log: /tmp/e2e-steer-sim-interventions.jsonl
       publish_can_frames: true

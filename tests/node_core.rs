@@ -534,3 +534,104 @@ fn diagnostics_publish_a_recent_latency_window_beside_the_totals() {
     let _ = value("end_to_end_latency_p99_ms_60s");
     let _ = value("inference_latency_p99_ms_60s");
 }
+
+/// Issue 17, who may engage: with `engage_auth: token`, a plain
+/// `std_msgs/Bool true` and a request with a wrong token are refused (an
+/// `EngageRefused` output, logged by the output thread), ENABLE=1 never
+/// goes out for them; the right token engages; requests closer than the
+/// minimum interval are refused; a plain disengage always works.
+#[test]
+fn an_engage_without_the_token_is_refused_and_a_disengage_always_works() {
+    use e2e_steer::node::{EngageAuth, EngageParams, EngageRefused, EngageVia};
+    let params = ControlCoreParams {
+        engage: EngageParams {
+            auth: EngageAuth::Token,
+            min_interval_ns: 1000 * MS,
+        },
+        ..ControlCoreParams::default()
+    };
+    let mut b = Bench::with_params(&params);
+    b.drive_with(500 * MS, 0.1);
+    let refused = |b: &Bench| -> Vec<(EngageRefused, EngageVia)> {
+        b.outputs
+            .iter()
+            .filter_map(|o| match o {
+                NodeOutput::EngageRefused { why, via, .. } => Some((*why, *via)),
+                _ => None,
+            })
+            .collect()
+    };
+    let t0 = b.t;
+    b.engage(); // std_msgs/Bool true
+    b.drive_with(1500 * MS, 0.1);
+    let now = b.t;
+    b.core.handle_input(
+        ControlInput::EngageRequest {
+            engage: true,
+            token_valid: false,
+        },
+        now,
+    );
+    b.drive_with(1500 * MS, 0.1);
+    assert_eq!(
+        refused(&b),
+        vec![
+            (EngageRefused::NotAuthorized, EngageVia::Plain),
+            (
+                EngageRefused::NotAuthorized,
+                EngageVia::Token { valid: false }
+            )
+        ]
+    );
+    assert_eq!(b.core.state(), EngagementState::Disengaged);
+    assert!(b.steering.iter().filter(|s| s.0 >= t0).all(|s| !s.1));
+    // the right token engages
+    let now = b.t;
+    b.core.handle_input(
+        ControlInput::EngageRequest {
+            engage: true,
+            token_valid: true,
+        },
+        now,
+    );
+    b.drive_with(500 * MS, 0.1);
+    assert_eq!(b.core.state(), EngagementState::Engaged);
+    // a plain disengage always works
+    b.core.handle_input(ControlInput::Engage(false), b.t);
+    b.drive_with(100 * MS, 0.1);
+    assert_eq!(b.core.state(), EngagementState::Disengaged);
+    // two valid requests 300 ms apart (the first > 1 s after the last one):
+    // the first engages, the second is refused
+    b.drive_with(1000 * MS, 0.1);
+    let valid = ControlInput::EngageRequest {
+        engage: true,
+        token_valid: true,
+    };
+    let now = b.t;
+    b.core.handle_input(valid, now);
+    b.drive_with(300 * MS, 0.1);
+    assert_eq!(b.core.state(), EngagementState::Engaged);
+    b.core.handle_input(ControlInput::Engage(false), b.t);
+    let now = b.t;
+    b.core.handle_input(valid, now);
+    b.drive_with(300 * MS, 0.1);
+    assert_eq!(
+        refused(&b).last(),
+        Some(&(EngageRefused::RateLimited, EngageVia::Token { valid: true }))
+    );
+    assert_eq!(refused(&b).len(), 3);
+    assert_eq!(b.core.state(), EngagementState::Disengaged);
+    assert_eq!(b.core.engage_gate().refused(), 3);
+    // and /diagnostics counts them (published once a second)
+    b.drive_with(1100 * MS, 0.1);
+    let d = b
+        .outputs
+        .iter()
+        .rev()
+        .find_map(|o| match o {
+            NodeOutput::Diagnostics(d) => Some(d.clone()),
+            _ => None,
+        })
+        .expect("a diagnostics snapshot");
+    assert_eq!(d.engage_refused, 3);
+}

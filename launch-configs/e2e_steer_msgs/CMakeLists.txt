@@ -9,6 +9,7 @@ find_package(builtin_interfaces REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/SteeringCommand.msg"
   "msg/Intervention.msg"
+  "msg/EngageRequest.msg"
   DEPENDENCIES std_msgs builtin_interfaces
 )
 

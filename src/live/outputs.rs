@@ -150,6 +150,7 @@ pub fn diagnostics_msg(d: &Diagnostics) -> DiagnosticArray {
         kv("can_tx_frames", d.can_tx_frames),
         kv("setpoints_limited", d.setpoints_limited),
         kv("tx_violations", d.tx_violations),
+        kv("engage_refused", d.engage_refused),
         kv(
             "command_whiteness_deg_s",
             d.command_whiteness_deg_s.map_or("nan".to_string(), f),
@@ -206,6 +207,9 @@ pub fn run(mut rx: mpsc::Receiver<NodeOutput>, mut sinks: OutputSinks) -> Output
             }
             NodeOutput::Pacmod(PacmodEvent::EngageRejected { cause, .. }) => {
                 tracing::warn!(?cause, "engage request rejected");
+            }
+            NodeOutput::EngageRefused { why, via, .. } => {
+                tracing::warn!(?why, ?via, "engage request refused (node::engage)");
             }
             NodeOutput::Disengaged { cause, .. } => {
                 tracing::warn!(?cause, "node disengaged");

@@ -1,7 +1,19 @@
 //! `io:` parameters of the live node: topics, CAN interface, optional outputs.
 
+use crate::node::engage::{EngageAuth, EngageParams};
 use crate::param::ParamError;
 use serde::{Deserialize, Serialize};
+
+/// How far DDS discovery reaches.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DdsDiscovery {
+    /// This computer only, whatever the ROS environment says (`OFF` stays off).
+    #[default]
+    Localhost,
+    /// As `ROS_AUTOMATIC_DISCOVERY_RANGE` / `ROS_LOCALHOST_ONLY` say.
+    Environment,
+}
 
 /// Which camera message type the camera topic carries.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -21,8 +33,22 @@ pub struct IoParams {
     pub camera_type: CameraType,
     /// `geometry_msgs/PoseStamped` in the map frame (speed lookup, records).
     pub pose_topic: String,
-    /// `std_msgs/Bool`: true = engage request, false = disengage.
+    /// `std_msgs/Bool`: true = engage request (only with `engage_auth:
+    /// open`), false = disengage (always).
     pub engage_topic: String,
+    /// Who may engage: `token` (a request on `engage_request_topic` with
+    /// the token of `engage_token_file`) or `open` (any Bool true).
+    pub engage_auth: EngageAuth,
+    /// `e2e_steer_msgs/EngageRequest` (engage, token).
+    pub engage_request_topic: String,
+    /// The token, one line, read at start-up (`engage_auth: token`).
+    pub engage_token_file: String,
+    /// Engage requests closer together than this are refused.
+    pub engage_min_interval_ms: u64,
+    /// `localhost`: DDS discovery stays on this computer (nobody on the
+    /// car's network reaches the node's topics); `environment`: the ROS
+    /// variables decide (a camera on another computer).
+    pub dds_discovery: DdsDiscovery,
     /// SocketCAN interface of the PACMod bus.
     pub can_interface: String,
     /// JSON-lines file every intervention is appended to (fsync'd).
@@ -48,6 +74,11 @@ impl Default for IoParams {
             camera_type: CameraType::Compressed,
             pose_topic: "/current_pose".into(),
             engage_topic: "/e2e_steer/engage".into(),
+            engage_auth: EngageAuth::Token,
+            engage_request_topic: "/e2e_steer/engage_request".into(),
+            engage_token_file: "/etc/e2e-steer/engage.token".into(),
+            engage_min_interval_ms: 1000,
+            dds_discovery: DdsDiscovery::Localhost,
             can_interface: "can0".into(),
             intervention_log: "interventions.jsonl".into(),
             publish_can_frames: false,
@@ -64,6 +95,14 @@ impl Default for IoParams {
 pub const MAX_CPU_DMA_LATENCY_US: i64 = 1000;
 
 impl IoParams {
+    /// The engage gate's parameters.
+    pub fn engage_params(&self) -> EngageParams {
+        EngageParams {
+            auth: self.engage_auth,
+            min_interval_ns: self.engage_min_interval_ms.saturating_mul(1_000_000),
+        }
+    }
+
     /// The CPU latency to request, if any.
     pub fn cpu_latency_request_us(&self) -> Option<u32> {
         u32::try_from(self.cpu_dma_latency_us).ok()
@@ -74,6 +113,7 @@ impl IoParams {
             ("camera_topic", &self.camera_topic),
             ("pose_topic", &self.pose_topic),
             ("engage_topic", &self.engage_topic),
+            ("engage_request_topic", &self.engage_request_topic),
             ("can_rx_topic", &self.can_rx_topic),
             ("can_tx_topic", &self.can_tx_topic),
             ("cropped_image_topic", &self.cropped_image_topic),
@@ -101,6 +141,18 @@ impl IoParams {
                     "must be -1 (off) or 0..={MAX_CPU_DMA_LATENCY_US} us, got {}",
                     self.cpu_dma_latency_us
                 ),
+            ));
+        }
+        if self.engage_min_interval_ms > 60_000 {
+            return Err(ParamError::new(
+                "engage_min_interval_ms",
+                format!("must be 0..=60000 ms, got {}", self.engage_min_interval_ms),
+            ));
+        }
+        if self.engage_auth == EngageAuth::Token && self.engage_token_file.is_empty() {
+            return Err(ParamError::new(
+                "engage_token_file",
+                "must name the token file with engage_auth: token (or set engage_auth: open)",
             ));
         }
         if self.intervention_log.is_empty() {

@@ -5,5 +5,5 @@ mod io;
 mod params;
 
 pub use crate::param::ParamError;
-pub use io::{CameraType, IoParams, MAX_CPU_DMA_LATENCY_US};
+pub use io::{CameraType, DdsDiscovery, IoParams, MAX_CPU_DMA_LATENCY_US};
 pub use params::{ConfigError, Params};

@@ -167,6 +167,7 @@ impl Params {
             node: self.node,
             control: self.control.clone(),
             pacmod: self.pacmod.clone(),
+            engage: self.io.engage_params(),
         }
     }
 }

@@ -67,6 +67,21 @@ impl RosType for Intervention {
     const NAME: &'static str = "Intervention";
 }
 
+/// `e2e_steer_msgs/EngageRequest`: an engage / disengage request with the
+/// node's token (`node::engage`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct EngageRequest {
+    pub engage: bool,
+    pub token: String,
+    /// Free text for the log.
+    pub source: String,
+}
+
+impl RosType for EngageRequest {
+    const PACKAGE: &'static str = "e2e_steer_msgs";
+    const NAME: &'static str = "EngageRequest";
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -109,6 +124,10 @@ mod tests {
         assert_eq!(
             struct_fields(&SteeringCommand::default()),
             msg_fields("SteeringCommand.msg").0
+        );
+        assert_eq!(
+            struct_fields(&EngageRequest::default()),
+            msg_fields("EngageRequest.msg").0
         );
         let (fields, consts) = msg_fields("Intervention.msg");
         assert_eq!(struct_fields(&Intervention::default()), fields);

@@ -9,6 +9,7 @@
 //! diagnostics snapshot. The live node drives it with `can::driver::drive`;
 //! replay and the HIL harness call the same methods with their own clocks.
 
+use super::engage::{EngageGate, EngageParams, EngageRefused, EngageVia};
 use super::forecast::SetpointForecast;
 use super::params::NodeParams;
 use super::rate::FrameRateGate;
@@ -84,8 +85,15 @@ pub enum ControlInput {
         y_m: f64,
         yaw_rad: f64,
     },
-    /// Operator engage (true) / disengage (false) request.
+    /// Operator engage (true) / disengage (false) request without a
+    /// credential (`std_msgs/Bool` on the engage topic).
     Engage(bool),
+    /// An `e2e_steer_msgs/EngageRequest`: engage / disengage, and whether
+    /// its token matched the node's.
+    EngageRequest {
+        engage: bool,
+        token_valid: bool,
+    },
     Shutdown,
 }
 
@@ -144,6 +152,8 @@ pub struct Diagnostics {
     pub setpoints_limited: u64,
     /// Frames the transmit check refused (and replaced by the disengage).
     pub tx_violations: u64,
+    /// Engage requests the gate refused (no token, too frequent).
+    pub engage_refused: u64,
     pub command_whiteness_deg_s: Option<f64>,
     /// Camera frame received -> pre-processed.
     pub preprocess: StageLatency,
@@ -170,6 +180,12 @@ pub enum NodeOutput {
         cause: NodeDisengageCause,
     },
     Diagnostics(Box<Diagnostics>),
+    /// An engage request the gate refused (`node::engage`).
+    EngageRefused {
+        t_ns: u64,
+        why: EngageRefused,
+        via: EngageVia,
+    },
 }
 
 /// Parameters the control half needs.
@@ -178,6 +194,8 @@ pub struct ControlCoreParams {
     pub node: NodeParams,
     pub control: ControlParams,
     pub pacmod: PacmodParams,
+    /// Who may engage (the parameters file: `io.engage_*`).
+    pub engage: EngageParams,
 }
 
 /// Latency histograms, one per stage (since the start).
@@ -244,6 +262,7 @@ pub struct ControlCore {
     /// Every frame that leaves the core passes it (`pacmod::tx_check`).
     tx_check: TxCheck,
     tx_violation_logged_ns: Option<u64>,
+    engage_gate: EngageGate,
 }
 
 impl ControlCore {
@@ -290,6 +309,7 @@ impl ControlCore {
                 longitudinal,
             )),
             tx_violation_logged_ns: None,
+            engage_gate: EngageGate::new(params.engage),
         }
     }
 
@@ -320,12 +340,33 @@ impl ControlCore {
     pub fn tx_check(&self) -> &TxCheck {
         &self.tx_check
     }
+    pub fn engage_gate(&self) -> &EngageGate {
+        &self.engage_gate
+    }
 
     /// Plants a bug upstream of the transmit check (its tests only).
     #[cfg(feature = "fault-injection")]
     pub fn inject_upstream_fault(&mut self, fault: crate::fault_injection::UpstreamFault) {
         self.lateral.inject_fault(fault);
         self.pacmod.inject_fault(fault);
+    }
+
+    /// An engage request: the gate (token, rate), then the controller's own
+    /// conditions (reports, faults, setpoint, the driver's hands).
+    fn on_engage(&mut self, via: EngageVia, now_ns: u64) {
+        if let Err(why) = self.engage_gate.engage(via, now_ns) {
+            tracing::warn!(?why, ?via, "engage request refused");
+            self.push_output(NodeOutput::EngageRefused {
+                t_ns: now_ns,
+                why,
+                via,
+            });
+            return;
+        }
+        // the check's own latch; cleared again at once (sync_state) if the
+        // controller refuses the request
+        self.tx_check.engage_requested();
+        self.pacmod.request_engage(now_ns);
     }
 
     fn push_output(&mut self, out: NodeOutput) {
@@ -482,6 +523,7 @@ impl ControlCore {
             outputs_dropped: self.outputs_dropped,
             setpoints_limited: self.setpoints_limited,
             tx_violations: self.tx_check.violations(),
+            engage_refused: self.engage_gate.refused(),
             command_whiteness_deg_s: self.whiteness.value(now_ns),
             preprocess: StageLatency::of(&self.latency.preprocess),
             inference: StageLatency::of(&self.latency.inference),
@@ -562,13 +604,13 @@ impl Endpoint for ControlCore {
                     speed.on_pose(x_m, y_m, yaw_rad, now_ns);
                 }
             }
-            ControlInput::Engage(true) => {
-                // the check's own latch; cleared again at once (sync_state)
-                // if the controller refuses the request
-                self.tx_check.engage_requested();
-                self.pacmod.request_engage(now_ns)
-            }
-            ControlInput::Engage(false) => self
+            ControlInput::Engage(true) => self.on_engage(EngageVia::Plain, now_ns),
+            ControlInput::EngageRequest {
+                engage: true,
+                token_valid,
+            } => self.on_engage(EngageVia::Token { valid: token_valid }, now_ns),
+            // anyone may disengage, at any rate
+            ControlInput::Engage(false) | ControlInput::EngageRequest { engage: false, .. } => self
                 .pacmod
                 .request_disengage(DisengageRequest::Operator, now_ns),
             ControlInput::Shutdown => {

@@ -2,6 +2,7 @@
 //!
 //! - [`slot`]: the single newest-frame camera slot;
 //! - [`watchdog`]: camera silence and inference stall;
+//! - [`engage`]: who may engage (token, rate limit);
 //! - [`control`]: the control half (estimates -> PACMod commands), a sans-IO CAN endpoint;
 //! - [`perception`]: the perception half (newest frame -> staleness -> model -> estimate);
 //! - [`inference`]: one iteration of the inference loop (take at the rate -> perception -> control input);
@@ -10,6 +11,7 @@
 //! - [`forecast`]: when the setpoint of a taken frame will arrive.
 
 pub mod control;
+pub mod engage;
 pub mod forecast;
 pub mod inference;
 pub mod params;
@@ -22,6 +24,7 @@ pub use control::{
     ControlCore, ControlCoreParams, ControlInput, Diagnostics, Estimate, NodeDisengageCause,
     NodeOutput, PerceptionCounters, PerceptionFailure, SteeringCommandOut,
 };
+pub use engage::{EngageAuth, EngageGate, EngageParams, EngageRefused, EngageVia};
 pub use forecast::SetpointForecast;
 pub use inference::InferenceLoop;
 pub use params::NodeParams;
