@@ -374,6 +374,7 @@ fn run_one(root: &Path, name: &str, o: &Opts) -> serde_json::Value {
                         recv_unix_ns: stamp_ns,
                         source_unix_ns: Some(stamp_ns),
                         sequence: i as i64,
+                        publisher: [0; 24],
                     };
                     on_frame(msg, info);
                     sent.fetch_add(1, Ordering::Relaxed);

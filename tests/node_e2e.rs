@@ -994,3 +994,261 @@ fn check_cropped_images(
         crops.len()
     );
 }
+
+/// Starts `e2e-steer run --params P --sim-pacmod` and waits for
+/// "e2e_steer running" (60 s).
+fn start_node(params_path: &Path, node_log: &Path) -> Proc {
+    let child = Command::new(env!("CARGO_BIN_EXE_e2e-steer"))
+        .args(["run", "--params"])
+        .arg(params_path)
+        .arg("--sim-pacmod")
+        .env("ROS_DOMAIN_ID", DOMAIN)
+        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        .env("NO_COLOR", "1")
+        .env_remove("E2E_STEER_LOG")
+        .stdout(Stdio::piped())
+        .stderr(std::fs::File::create(node_log).expect("node log file"))
+        .spawn()
+        .expect("start e2e-steer run");
+    let mut node = Proc {
+        child,
+        name: "e2e-steer run",
+    };
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while !std::fs::read_to_string(node_log)
+        .unwrap_or_default()
+        .contains("e2e_steer running")
+    {
+        if let Some(st) = node.child.try_wait().expect("wait node") {
+            panic!(
+                "e2e-steer run exited ({st}) before running:\n{}",
+                tail(node_log, 30)
+            );
+        }
+        assert!(
+            Instant::now() < deadline,
+            "node not running after 60 s:\n{}",
+            tail(node_log, 30)
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    node
+}
+
+/// Issue 17, item 3 (who may engage) over DDS: the node with
+/// `io.engage_auth: token` against a Cyclone DDS peer. A `std_msgs/Bool
+/// true` on `/e2e_steer/engage`, an `EngageRequest` with a wrong token and
+/// one without a token are refused and logged (with the publisher's GID,
+/// never the token) and no engaged command goes out for them; the right
+/// token engages; a second right request within `engage_min_interval_ms`
+/// is refused as rate-limited; a plain `Bool false` from anyone
+/// disengages; `/diagnostics` counts the refusals. Also: with the token
+/// file missing, `run` exits with an error naming `io.engage_token_file`
+/// before any DDS participant exists.
+#[test]
+#[ignore = "starts DDS: run in a loopback-only netns via scripts/node-e2e.sh"]
+fn live_node_engages_only_with_the_token_over_dds() {
+    guard();
+    const TOKEN: &str = "node-e2e-test-token-5f3a9c";
+    const PLAIN_S: f64 = 1.0;
+    const WRONG_S: f64 = 2.2;
+    const EMPTY_S: f64 = 3.4;
+    const RIGHT_S: f64 = 4.6;
+    const AGAIN_S: f64 = 5.0;
+    const OFF_S: f64 = 6.2;
+    const END_S: f64 = 7.5;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    let _keep = Keep(dir.path().to_path_buf());
+    let (base, _ilog) = params_file(d);
+    let mut doc: serde_yaml_ng::Value =
+        serde_yaml_ng::from_str(&std::fs::read_to_string(&base).expect("params")).expect("YAML");
+    let token_file = d.join("engage.token");
+    {
+        let io = &mut doc["e2e_steer"]["ros__parameters"]["io"];
+        io["engage_auth"] = "token".into();
+        io["engage_token_file"] = token_file.display().to_string().into();
+        io["engage_min_interval_ms"] = 1000.into();
+        io["publish_cropped_image"] = false.into();
+    }
+    let params_path = d.join("params_token.yaml");
+    std::fs::write(&params_path, serde_yaml_ng::to_string(&doc).expect("YAML")).expect("write");
+
+    // No token file: a start-up error naming the key, nothing runs.
+    let t0 = Instant::now();
+    let out = Command::new(env!("CARGO_BIN_EXE_e2e-steer"))
+        .args(["run", "--params"])
+        .arg(&params_path)
+        .arg("--sim-pacmod")
+        .env("ROS_DOMAIN_ID", DOMAIN)
+        .env("NO_COLOR", "1")
+        .output()
+        .expect("run e2e-steer");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "run started without a token file");
+    assert!(err.contains("io.engage_token_file"), "{err}");
+    assert!(!err.contains("e2e_steer running"), "{err}");
+    assert!(!err.contains("ROS 2 node started"), "{err}");
+    eprintln!(
+        "engage: missing token file refused in {:.0} ms",
+        t0.elapsed().as_secs_f64() * 1e3
+    );
+
+    std::fs::write(&token_file, format!("{TOKEN}\n")).expect("token file");
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&token_file, std::fs::Permissions::from_mode(0o600))
+            .expect("chmod 600");
+    }
+    let node_log = d.join("node.log");
+    let mut node = start_node(&params_path, &node_log);
+
+    let got = d.join("got.jsonl");
+    let mut sub = Proc::peer(
+        "cyclone_peer subscribe",
+        &[
+            "subscribe".into(),
+            "--out".into(),
+            got.display().to_string(),
+            "--duration".into(),
+            "120".into(),
+            "--wait-publishers".into(),
+            "60".into(),
+        ],
+        &d.join("sub.err"),
+    );
+    let _sub_out = sub.wait_ready();
+    let sent_path = d.join("sent.jsonl");
+    let frames = repo().join("tests/data/frames");
+    let pub_args: Vec<String> = vec![
+        "publish".into(),
+        "--images".into(),
+        frames.join("straight.jpg").display().to_string(),
+        frames.join("left_curve.jpg").display().to_string(),
+        "--rate".into(),
+        RATE_HZ.to_string(),
+        "--duration".into(),
+        END_S.to_string(),
+        "--engage-at".into(),
+        format!("{PLAIN_S}:true"),
+        "--engage-request-at".into(),
+        format!("{WRONG_S}:true:not-the-token-0123456789"),
+        "--engage-request-at".into(),
+        format!("{EMPTY_S}:true"),
+        "--engage-request-at".into(),
+        format!("{RIGHT_S}:true:{TOKEN}"),
+        "--engage-request-at".into(),
+        format!("{AGAIN_S}:true:{TOKEN}"),
+        "--engage-at".into(),
+        format!("{OFF_S}:false"),
+        "--wait-subscribers".into(),
+        "60".into(),
+        "--manifest".into(),
+        sent_path.display().to_string(),
+    ];
+    let mut publ = Proc::peer("cyclone_peer publish", &pub_args, &d.join("pub.err"));
+    let _pub_out = publ.wait_ready();
+    let rc = publ.wait_exit(Duration::from_secs(END_S as u64 + 60));
+    assert_eq!(rc, 0, "publisher failed:\n{}", tail(&d.join("pub.err"), 20));
+    std::thread::sleep(Duration::from_millis(1500)); // one more /diagnostics
+    node.terminate();
+    assert_eq!(
+        node.wait_exit(Duration::from_secs(30)),
+        0,
+        "e2e-steer run exit status:\n{}",
+        tail(&node_log, 30)
+    );
+    sub.terminate();
+    assert_eq!(
+        sub.wait_exit(Duration::from_secs(20)),
+        0,
+        "subscriber failed"
+    );
+
+    let sent = read_jsonl(&sent_path);
+    let send_at = |t_s: f64| -> i64 {
+        sent.iter()
+            .find(|s| {
+                s.get("t_s")
+                    .and_then(Value::as_f64)
+                    .is_some_and(|t| (t - t_s).abs() < 0.04)
+            })
+            .map(|s| i64_of(&s["send_unix_ns"]))
+            .unwrap_or_else(|| panic!("manifest: no engage event at {t_s} s"))
+    };
+    let (right_ns, off_ns) = (send_at(RIGHT_S), send_at(OFF_S));
+    let got = read_jsonl(&got);
+    let cmds: Vec<(i64, bool)> = got
+        .iter()
+        .filter(|g| g["topic"] == "/e2e_steer/steering_cmd")
+        .map(|g| {
+            (
+                i64_of(&g["recv_unix_ns"]),
+                g["msg"]["engaged"].as_bool().expect("engaged"),
+            )
+        })
+        .collect();
+    assert!(cmds.len() > 20, "{} steering commands", cmds.len());
+    let engaged_before = cmds.iter().filter(|c| c.1 && c.0 < right_ns).count();
+    assert_eq!(
+        engaged_before, 0,
+        "engaged before the request with the token"
+    );
+    let first_engaged = cmds
+        .iter()
+        .find(|c| c.1)
+        .unwrap_or_else(|| panic!("never engaged:\n{}", tail(&node_log, 40)));
+    assert!(
+        cmds.iter().any(|c| c.1 && c.0 < off_ns),
+        "not engaged between the token request and the disengage"
+    );
+    let engaged_after_off = cmds
+        .iter()
+        .filter(|c| c.1 && c.0 > off_ns + 500 * MS)
+        .count();
+    assert_eq!(engaged_after_off, 0, "a plain Bool false did not disengage");
+    eprintln!(
+        "engage: request with the token -> first engaged steering_cmd {:.1} ms",
+        (first_engaged.0 - right_ns) as f64 * 1e-6
+    );
+
+    let log = std::fs::read_to_string(&node_log).expect("node log");
+    assert!(!log.contains(TOKEN), "the node logged the token");
+    let refused: Vec<&str> = log
+        .lines()
+        .filter(|l| l.contains("engage request refused (node::engage)"))
+        .collect();
+    assert_eq!(refused.len(), 4, "refusals logged:\n{}", refused.join("\n"));
+    assert!(refused[0].contains("NotAuthorized") && refused[0].contains("Plain"));
+    for r in &refused[1..3] {
+        assert!(
+            r.contains("NotAuthorized") && r.contains("valid: false"),
+            "{r}"
+        );
+    }
+    assert!(refused[3].contains("RateLimited") && refused[3].contains("valid: true"));
+    let received: Vec<&str> = log
+        .lines()
+        .filter(|l| l.contains("engage request received"))
+        .collect();
+    assert_eq!(received.len(), 6, "{}", received.join("\n"));
+    assert!(
+        received
+            .iter()
+            .all(|l| l.contains("publisher=") && !l.contains("publisher=0000000000000000")),
+        "the publisher's GID is logged:\n{}",
+        received.join("\n")
+    );
+    let last_refused = got
+        .iter()
+        .filter(|g| g["topic"] == "/diagnostics")
+        .filter_map(|g| {
+            g["msg"]["status"][0]["values"]
+                .as_array()?
+                .iter()
+                .find(|kv| kv["key"] == "engage_refused")
+                .and_then(|kv| kv["value"].as_str()?.parse::<i64>().ok())
+        })
+        .next_back();
+    assert_eq!(last_refused, Some(4), "/diagnostics engage_refused");
+}

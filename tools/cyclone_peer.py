@@ -157,13 +157,16 @@ class PoseSource:
         return (self.x0 + d * math.cos(self.yaw0), self.y0 + d * math.sin(self.yaw0), self.yaw0)
 
 
-def parse_events(specs):
+def parse_events(specs, opt="--engage-at", with_token=False):
+    """SECONDS:true|false, or with_token SECONDS:true|false[:TOKEN] -> (t, val[, token])."""
     out = []
     for s in specs or []:
-        at, _, val = s.partition(":")
+        at, _, rest = s.partition(":")
+        val, _, token = rest.partition(":") if with_token else (rest, "", "")
         if val.lower() not in ("true", "false", "1", "0"):
-            raise SystemExit(f"--engage-at {s!r}: expected SECONDS:true|false")
-        out.append((float(at), val.lower() in ("true", "1")))
+            want = "SECONDS:true|false[:TOKEN]" if with_token else "SECONDS:true|false"
+            raise SystemExit(f"{opt} {s!r}: expected {want}")
+        out.append((float(at), val.lower() in ("true", "1"), token))
     return sorted(out)
 
 
@@ -206,12 +209,18 @@ def cmd_publish(a):
     pose_w = None
     if a.pose_topic:
         pose_w = DataWriter(dp, Topic(dp, R.topic_dds_name(a.pose_topic), R.PoseStamped), qos=SENSOR_QOS)
+    engage_qos = Qos(Policy.Reliability.Reliable(duration(milliseconds=100)),
+                     Policy.Durability.Volatile, Policy.History.KeepLast(1))
     events = parse_events(a.engage_at)
     engage_w = None
     if events:
-        engage_w = DataWriter(dp, Topic(dp, R.topic_dds_name(a.engage_topic), R.Bool), qos=Qos(
-            Policy.Reliability.Reliable(duration(milliseconds=100)), Policy.Durability.Volatile,
-            Policy.History.KeepLast(1)))
+        engage_w = DataWriter(dp, Topic(dp, R.topic_dds_name(a.engage_topic), R.Bool), qos=engage_qos)
+    # e2e_steer_msgs/EngageRequest (the node's io.engage_auth: token)
+    requests = parse_events(a.engage_request_at, "--engage-request-at", with_token=True)
+    request_w = None
+    if requests:
+        request_w = DataWriter(dp, Topic(dp, R.topic_dds_name(a.engage_request_topic),
+                                         R.EngageRequest), qos=engage_qos)
     torques = parse_torque(a.torque_at)
     torque_w = None
     if torques:
@@ -222,8 +231,7 @@ def cmd_publish(a):
     manifest = open(a.manifest, "w") if a.manifest else None
 
     if a.wait_subscribers > 0:
-        writers = [cam_w] + ([pose_w] if pose_w else []) + ([engage_w] if engage_w else []) \
-            + ([torque_w] if torque_w else [])
+        writers = [cam_w] + [w for w in (pose_w, engage_w, request_w, torque_w) if w]
         if not wait_matched(writers, a.wait_subscribers):
             print(f"cyclone_peer: no subscriber matched within {a.wait_subscribers} s", file=sys.stderr)
             return 3
@@ -243,11 +251,17 @@ def cmd_publish(a):
         if t_s >= a.duration or (a.count and i >= a.count):
             break
         while events and events[0][0] <= t_s:
-            _, val = events.pop(0)
+            _, val, _ = events.pop(0)
             engage_w.write(R.Bool(data=val))
             if manifest:
                 manifest.write(json.dumps({"topic": a.engage_topic, "t_s": t_s, "data": val,
                                            "send_unix_ns": time.time_ns()}) + "\n")
+        while requests and requests[0][0] <= t_s:
+            _, val, token = requests.pop(0)
+            request_w.write(R.EngageRequest(engage=val, token=token, source="cyclone_peer"))
+            if manifest:
+                manifest.write(json.dumps({"topic": a.engage_request_topic, "t_s": t_s, "data": val,
+                                           "token": token, "send_unix_ns": time.time_ns()}) + "\n")
         while torques and torques[0][0] <= t_s:
             _, raw = torques.pop(0)
             torque_w.write(R.Float64(data=raw))
@@ -377,7 +391,12 @@ def main(argv=None):
     pub.add_argument("--pose-speed", type=float, default=8.0, help="m/s along the straight line")
     pub.add_argument("--pose-csv", help="cycle rows of a CSV with position_x, position_y, yaw")
     pub.add_argument("--engage-topic", default="/e2e_steer/engage")
-    pub.add_argument("--engage-at", action="append", help="SECONDS:true|false (repeatable)")
+    pub.add_argument("--engage-at", action="append",
+                     help="SECONDS:true|false: std_msgs/Bool on --engage-topic (repeatable)")
+    pub.add_argument("--engage-request-topic", default="/e2e_steer/engage_request")
+    pub.add_argument("--engage-request-at", action="append",
+                     help="SECONDS:true|false[:TOKEN]: e2e_steer_msgs/EngageRequest on "
+                          "--engage-request-topic (repeatable)")
     pub.add_argument("--stale-every", type=int, default=0, help="every Nth frame gets a stale stamp")
     pub.add_argument("--stale-run", type=int, default=1,
                      help="the last N frames of every --stale-every block are stale (default 1)")

@@ -182,6 +182,13 @@ class Intervention(IdlStruct, typename="e2e_steer_msgs::msg::dds_::Intervention_
     y_m: t.float64 = 0.0
 
 
+@dataclass
+class EngageRequest(IdlStruct, typename="e2e_steer_msgs::msg::dds_::EngageRequest_"):
+    engage: bool = False
+    token: str = ""
+    source: str = ""
+
+
 TYPES = {
     "std_msgs/msg/Bool": Bool,
     "std_msgs/msg/Float64": Float64,
@@ -192,4 +199,5 @@ TYPES = {
     "can_msgs/msg/Frame": CanFrame,
     "e2e_steer_msgs/msg/SteeringCommand": SteeringCommand,
     "e2e_steer_msgs/msg/Intervention": Intervention,
+    "e2e_steer_msgs/msg/EngageRequest": EngageRequest,
 }

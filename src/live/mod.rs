@@ -33,8 +33,8 @@ use crate::can::{InProcBus, SocketCanBus, SocketCanConfig, TimedFrame};
 use crate::config::Params;
 use crate::model::SteeringModel;
 use crate::msgs::{
-    Bool, CanFrameMsg, CompressedImage, DiagnosticArray, Float64, Image, Intervention, PoseStamped,
-    SteeringCommand,
+    Bool, CanFrameMsg, CompressedImage, DiagnosticArray, EngageRequest, Float64, Image,
+    Intervention, PoseStamped, SteeringCommand,
 };
 use crate::node::control::StageLatency;
 use crate::node::{ControlCore, ControlInput, NodeOutput, Perception};
@@ -70,6 +70,39 @@ pub enum LiveError {
     Log(#[from] InterventionLogError),
     #[error("cannot start the async runtime or a thread: {0}")]
     Runtime(std::io::Error),
+    #[error("parameter `io.engage_token_file`: {0}")]
+    EngageToken(String),
+}
+
+/// The shortest token accepted (`io.engage_token_file`).
+pub const MIN_TOKEN_LEN: usize = 16;
+
+/// Reads the engage token: the file's first line, at least
+/// [`MIN_TOKEN_LEN`] bytes. A file that others may read is a warning.
+pub fn read_engage_token(path: &std::path::Path) -> Result<Vec<u8>, LiveError> {
+    let err = |m: String| LiveError::EngageToken(format!("{}: {m}", path.display()));
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        err(format!(
+            "{e} (write a random token there, e.g. `head -c 24 /dev/urandom | base64 > FILE; chmod 600 FILE`, \
+             or set io.engage_auth: open for a simulation)"
+        ))
+    })?;
+    let token = text.lines().next().unwrap_or("").trim().as_bytes().to_vec();
+    if token.len() < MIN_TOKEN_LEN {
+        return Err(err(format!(
+            "the token must be at least {MIN_TOKEN_LEN} characters on the first line, got {}",
+            token.len()
+        )));
+    }
+    {
+        use std::os::unix::fs::PermissionsExt;
+        if let Ok(m) = std::fs::metadata(path) {
+            if m.permissions().mode() & 0o077 != 0 {
+                tracing::warn!(file = %path.display(), "the engage token file is readable by others (chmod 600)");
+            }
+        }
+    }
+    Ok(token)
 }
 
 /// How to run.
@@ -162,6 +195,8 @@ struct LoopIo {
 
 /// What start-up loads and checks before anything runs.
 struct Built {
+    /// The engage token (`io.engage_auth: token`).
+    engage_token: Option<Arc<Vec<u8>>>,
     perception: Perception,
     speed: Option<SpeedCore>,
     log: InterventionLog,
@@ -192,7 +227,20 @@ impl Built {
         } else {
             None
         };
+        let engage_token = match params.io.engage_auth {
+            crate::node::EngageAuth::Token => Some(Arc::new(read_engage_token(
+                std::path::Path::new(&params.io.engage_token_file),
+            )?)),
+            crate::node::EngageAuth::Open => {
+                tracing::warn!(
+                    "io.engage_auth: open: any std_msgs/Bool true on {} engages (simulation only)",
+                    params.io.engage_topic
+                );
+                None
+            }
+        };
         Ok(Self {
+            engage_token,
             perception: Perception::new(pre, model, params.node.max_frame_age_ns()),
             speed,
             log: InterventionLog::open(&params.io.intervention_log)?,
@@ -264,13 +312,24 @@ impl Started {
         };
         let (sim_inputs, sim_task) = sim.unzip();
 
-        let env = RosEnv::from_env()?;
+        let env = match io.dds_discovery {
+            crate::config::DdsDiscovery::Localhost => RosEnv::from_env()?.restricted_to_localhost(),
+            crate::config::DdsDiscovery::Environment => RosEnv::from_env()?,
+        };
         let mut ros = RosNode::new(&env, "/")?;
         let (ctrl_tx, ctrl_rx) = mpsc::channel::<ControlInput>(256);
         let (out_tx, out_rx) = mpsc::channel::<NodeOutput>(256);
         let shared = Arc::new(SharedSlot::default());
         let rejects = Arc::new(CameraRejects::default());
-        subscribe(&mut ros, io, &shared, &ctrl_tx, &rejects, sim_inputs)?;
+        subscribe(
+            &mut ros,
+            io,
+            &shared,
+            &ctrl_tx,
+            &rejects,
+            sim_inputs,
+            built.engage_token.clone(),
+        )?;
         let sinks = outputs::OutputSinks {
             steering: ros
                 .publisher::<SteeringCommand>("/e2e_steer/steering_cmd", qos::command())?,
@@ -422,6 +481,7 @@ fn subscribe(
     ctrl_tx: &mpsc::Sender<ControlInput>,
     rejects: &Arc<CameraRejects>,
     sim: Option<mpsc::Sender<SimInput>>,
+    engage_token: Option<Arc<Vec<u8>>>,
 ) -> Result<(), LiveError> {
     let (slot, tx, rej) = (Arc::clone(shared), ctrl_tx.clone(), Arc::clone(rejects));
     match io.camera_type {
@@ -446,10 +506,35 @@ fn subscribe(
         });
     })?;
     let tx = ctrl_tx.clone();
-    ros.subscribe::<Bool, _>(&io.engage_topic, qos::engage_request(), move |b, _| {
-        tracing::info!(engage = b.data, "engage request received");
+    ros.subscribe::<Bool, _>(&io.engage_topic, qos::engage_request(), move |b, rx| {
+        tracing::info!(
+            engage = b.data,
+            publisher = %rx.publisher_hex(),
+            "engage request received (std_msgs/Bool)"
+        );
         let _ = tx.try_send(ControlInput::Engage(b.data));
     })?;
+    let tx = ctrl_tx.clone();
+    ros.subscribe::<EngageRequest, _>(
+        &io.engage_request_topic,
+        qos::engage_request(),
+        move |r, rx| {
+            let token_valid = engage_token
+                .as_deref()
+                .is_some_and(|t| crate::node::engage::token_matches(t, r.token.as_bytes()));
+            tracing::info!(
+                engage = r.engage,
+                token_valid,
+                source = %r.source,
+                publisher = %rx.publisher_hex(),
+                "engage request received (EngageRequest)"
+            );
+            let _ = tx.try_send(ControlInput::EngageRequest {
+                engage: r.engage,
+                token_valid,
+            });
+        },
+    )?;
     if let Some(tx) = sim {
         ros.subscribe::<Float64, _>("/pacmod_sim/driver_torque", qos::command(), move |t, _| {
             tracing::info!(raw = t.data, "simulated driver torque");
@@ -493,6 +578,30 @@ async fn stop_signal(duration: Option<Duration>) {
 mod tests {
     use super::*;
     use crate::node::PerceptionCounters;
+
+    #[test]
+    fn the_engage_token_file_must_hold_a_long_enough_token() {
+        let dir = tempfile::tempdir().unwrap();
+        let missing = read_engage_token(&dir.path().join("none")).unwrap_err();
+        assert!(
+            missing.to_string().contains("io.engage_token_file"),
+            "{missing}"
+        );
+        assert!(
+            missing.to_string().contains("engage_auth: open"),
+            "{missing}"
+        );
+        let short = dir.path().join("short");
+        std::fs::write(&short, "abc\n").unwrap();
+        let e = read_engage_token(&short).unwrap_err();
+        assert!(e.to_string().contains("at least 16"), "{e}");
+        let good = dir.path().join("good");
+        std::fs::write(&good, "  0123456789abcdefXYZ  \nsecond line\n").unwrap();
+        assert_eq!(
+            read_engage_token(&good).unwrap(),
+            b"0123456789abcdefXYZ".to_vec()
+        );
+    }
 
     /// Issue 17, defect 2: the exit report counts camera frames (received,
     /// used, dropped by reason), not only CAN frames.

@@ -86,6 +86,24 @@ impl RosEnv {
         }
     }
 
+    /// Keeps discovery on this computer (`io.dds_discovery: localhost`,
+    /// the default): a SUBNET or SYSTEM_DEFAULT range becomes LOCALHOST,
+    /// with a warning; LOCALHOST and OFF stay.
+    pub fn restricted_to_localhost(mut self) -> Self {
+        if matches!(
+            self.range,
+            DiscoveryRange::Subnet | DiscoveryRange::SystemDefault
+        ) {
+            self.warnings.push(format!(
+                "DDS discovery range {} narrowed to LOCALHOST by io.dds_discovery: localhost \
+                 (set io.dds_discovery: environment for peers on other computers)",
+                self.range.as_str()
+            ));
+            self.range = DiscoveryRange::Localhost;
+        }
+        self
+    }
+
     /// Reads the process environment.
     pub fn from_env() -> Result<Self, RosEnvError> {
         Self::from_lookup(|k| std::env::var(k).ok())
@@ -167,6 +185,24 @@ impl RosEnv {
 mod tests {
     use super::*;
     use std::collections::HashMap;
+
+    #[test]
+    fn the_default_keeps_discovery_on_this_computer() {
+        for (range, want) in [
+            (DiscoveryRange::Subnet, DiscoveryRange::Localhost),
+            (DiscoveryRange::SystemDefault, DiscoveryRange::Localhost),
+            (DiscoveryRange::Localhost, DiscoveryRange::Localhost),
+            (DiscoveryRange::Off, DiscoveryRange::Off),
+        ] {
+            let env = RosEnv {
+                range,
+                ..RosEnv::default()
+            }
+            .restricted_to_localhost();
+            assert_eq!(env.range, want);
+            assert_eq!(env.warnings.len(), usize::from(range != want), "{range:?}");
+        }
+    }
 
     fn env(pairs: &[(&str, &str)]) -> Result<RosEnv, RosEnvError> {
         let m: HashMap<String, String> = pairs

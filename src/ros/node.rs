@@ -82,6 +82,25 @@ pub struct RxInfo {
     pub source_unix_ns: Option<u64>,
     /// The publisher's sequence number.
     pub sequence: i64,
+    /// The publisher's GID (the DDS writer GUID, zero-padded to 24 bytes):
+    /// who sent it, for the log (random per process, not a credential).
+    pub publisher: [u8; 24],
+}
+
+impl RxInfo {
+    /// The publisher GID in hex, as `ros2 topic info -v` prints it.
+    pub fn publisher_hex(&self) -> String {
+        let n = self
+            .publisher
+            .iter()
+            .rposition(|&b| b != 0)
+            .map_or(0, |i| i + 1)
+            .max(16);
+        self.publisher[..n]
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect()
+    }
 }
 
 impl RxInfo {
@@ -94,6 +113,14 @@ impl RxInfo {
                 .unwrap_or_else(wall_clock_ns),
             source_unix_ns: mi.source_timestamp().and_then(to_ns),
             sequence: mi.sequence_number(),
+            publisher: {
+                let mut p = [0u8; 24];
+                let g = mi.publisher_gid();
+                let b = g.as_bytes();
+                let n = b.len().min(24);
+                p[..n].copy_from_slice(&b[..n]);
+                p
+            },
         }
     }
 }
