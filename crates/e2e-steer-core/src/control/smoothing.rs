@@ -7,7 +7,12 @@ use serde::{Deserialize, Serialize};
 
 /// Which filter, if any.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case", tag = "kind", deny_unknown_fields)]
+#[serde(
+    rename_all = "snake_case",
+    tag = "kind",
+    deny_unknown_fields,
+    from = "SmoothingParamsFile"
+)]
 pub enum SmoothingParams {
     /// Pass the model's angle through unchanged.
     #[default]
@@ -16,6 +21,30 @@ pub enum SmoothingParams {
     Exponential { time_constant_s: f64 },
     /// Limit the rate of change of the model's angle to `max_rate_rad_s`.
     Rate { max_rate_rad_s: f64 },
+}
+
+/// What the parameters file holds. serde ignores `deny_unknown_fields` for
+/// the unit variant of an internally tagged enum (`kind: off` with a typo'd
+/// key beside it loaded silently, issue 17 config row); an empty struct
+/// variant keeps the check.
+#[derive(Deserialize)]
+#[serde(rename_all = "snake_case", tag = "kind", deny_unknown_fields)]
+enum SmoothingParamsFile {
+    Off {},
+    Exponential { time_constant_s: f64 },
+    Rate { max_rate_rad_s: f64 },
+}
+
+impl From<SmoothingParamsFile> for SmoothingParams {
+    fn from(f: SmoothingParamsFile) -> Self {
+        match f {
+            SmoothingParamsFile::Off {} => Self::Off,
+            SmoothingParamsFile::Exponential { time_constant_s } => {
+                Self::Exponential { time_constant_s }
+            }
+            SmoothingParamsFile::Rate { max_rate_rad_s } => Self::Rate { max_rate_rad_s },
+        }
+    }
 }
 
 impl SmoothingParams {
@@ -93,6 +122,24 @@ mod tests {
     use super::*;
 
     const MS: u64 = 1_000_000;
+
+    #[test]
+    fn unknown_keys_beside_kind_off_are_refused() {
+        let p = |t: &str| serde_yaml_ng::from_str::<SmoothingParams>(t);
+        assert_eq!(p("kind: off").ok(), Some(SmoothingParams::Off));
+        let e = p("kind: off\ntime_constant: 0.1").unwrap_err().to_string();
+        assert!(e.contains("time_constant"), "{e}");
+        assert!(p("kind: rate\nmax_rate_rad_s: 1.0\nx: 1").is_err());
+        assert_eq!(
+            p("kind: exponential\ntime_constant_s: 0.2").ok(),
+            Some(SmoothingParams::Exponential {
+                time_constant_s: 0.2
+            })
+        );
+        // what `params defaults` prints loads again
+        let out = serde_yaml_ng::to_string(&SmoothingParams::Off).unwrap();
+        assert_eq!(p(&out).ok(), Some(SmoothingParams::Off));
+    }
 
     #[test]
     fn off_passes_through() {

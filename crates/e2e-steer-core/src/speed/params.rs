@@ -142,6 +142,8 @@ impl SpeedParams {
             t.scale,
         )?;
         let (lo, hi) = (t.min_speed_m_s.get(), t.max_speed_m_s);
+        // its own bound first, so that a bad minimum is named as such
+        check(lo <= 40.0, "target.min_speed_m_s", "<= 40", lo)?;
         check(
             hi.is_finite() && hi >= lo && hi <= 40.0,
             "target.max_speed_m_s",
