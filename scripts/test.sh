@@ -32,6 +32,9 @@ fi
 step "cargo test (unit + integration: onnxruntime, OpenCV, cantools, rosbags)"
 cargo test --locked
 
+step "the transmit check catches planted upstream bugs (core, feature fault-injection)"
+cargo test --locked -p e2e-steer-core --features fault-injection --test tx_check_upstream
+
 step "the ROS 2 Humble build compiles (cargo check --no-default-features --features humble)"
 cargo check --locked --no-default-features --features humble
 
