@@ -1252,3 +1252,263 @@ fn live_node_engages_only_with_the_token_over_dds() {
         .next_back();
     assert_eq!(last_refused, Some(4), "/diagnostics engage_refused");
 }
+
+/// Issue 17, item 2, the camera rows over real DDS: the live node
+/// (`--sim-pacmod`, `sim.yaml`) against a Cyclone DDS publisher that,
+/// engaged, sends malformed CDR on the camera topic (good frames go on),
+/// frames with an unsupported format, truncated JPEGs and one 50 MiB
+/// message. Measured per fault, from the hostile message's send time: the
+/// node's disengage log line (detection) and the first STEERING_CMD with
+/// ENABLE=0 on the (in-process, tapped) bus as `/pacmod/can_tx` shows it;
+/// checked: the cause, no ENABLE=1 until the explicit re-engage, and the
+/// node still steering and exiting cleanly afterwards. Prints table rows.
+#[test]
+#[ignore = "starts DDS: run in a loopback-only netns via scripts/node-e2e.sh"]
+fn live_node_survives_hostile_camera_messages_over_dds() {
+    guard();
+    // (seconds, kind, n, expected cause in the disengage log line or "")
+    const FAULTS: [(f64, &str, usize, &str); 4] = [
+        (2.0, "malformed_cdr", 20, ""),
+        (3.0, "bad_format", 15, "CameraTimeout"),
+        (5.5, "truncated", 3, "PerceptionFailure(Decode)"),
+        (8.0, "huge", 50, ""),
+    ];
+    const ENGAGES: [f64; 4] = [1.0, 4.5, 7.0, 9.0];
+    const END_S: f64 = 11.0;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    let _keep = Keep(dir.path().to_path_buf());
+    let (params_path, _ilog) = params_file(d);
+    let node_log = d.join("node.log");
+    let mut node = start_node(&params_path, &node_log);
+    let got = d.join("got.jsonl");
+    let mut sub = Proc::peer(
+        "cyclone_peer subscribe",
+        &[
+            "subscribe".into(),
+            "--out".into(),
+            got.display().to_string(),
+            "--duration".into(),
+            "120".into(),
+            "--wait-publishers".into(),
+            "60".into(),
+            "--topic".into(),
+            "/pacmod/can_tx=can_msgs/msg/Frame".into(),
+        ],
+        &d.join("sub.err"),
+    );
+    let _sub_out = sub.wait_ready();
+    let sent_path = d.join("sent.jsonl");
+    let frames = repo().join("tests/data/frames");
+    let mut pub_args: Vec<String> = vec![
+        "publish".into(),
+        "--images".into(),
+        frames.join("straight.jpg").display().to_string(),
+        frames.join("left_curve.jpg").display().to_string(),
+        "--rate".into(),
+        RATE_HZ.to_string(),
+        "--duration".into(),
+        END_S.to_string(),
+        "--wait-subscribers".into(),
+        "60".into(),
+        "--manifest".into(),
+        sent_path.display().to_string(),
+    ];
+    for s in ENGAGES {
+        pub_args.push("--engage-at".into());
+        pub_args.push(format!("{s}:true"));
+    }
+    for (s, kind, n, _) in FAULTS {
+        pub_args.push("--hostile-at".into());
+        pub_args.push(format!("{s}:{kind}:{n}"));
+    }
+    let mut publ = Proc::peer("cyclone_peer publish", &pub_args, &d.join("pub.err"));
+    let _pub_out = publ.wait_ready();
+    let rc = publ.wait_exit(Duration::from_secs(END_S as u64 + 60));
+    assert_eq!(rc, 0, "publisher failed:\n{}", tail(&d.join("pub.err"), 20));
+    std::thread::sleep(Duration::from_millis(1000));
+    node.terminate();
+    assert_eq!(
+        node.wait_exit(Duration::from_secs(30)),
+        0,
+        "e2e-steer run exit status:\n{}",
+        tail(&node_log, 30)
+    );
+    sub.terminate();
+    assert_eq!(
+        sub.wait_exit(Duration::from_secs(20)),
+        0,
+        "subscriber failed"
+    );
+
+    let sent = read_jsonl(&sent_path);
+    let hostile_ns: Vec<i64> = sent
+        .iter()
+        .filter(|s| s["topic"] == "hostile")
+        .map(|s| i64_of(&s["send_unix_ns"]))
+        .collect();
+    assert_eq!(hostile_ns.len(), FAULTS.len(), "hostile events sent");
+    let engage_ns: Vec<i64> = sent
+        .iter()
+        .filter(|s| s["topic"] == "/e2e_steer/engage")
+        .map(|s| i64_of(&s["send_unix_ns"]))
+        .collect();
+    assert_eq!(engage_ns.len(), ENGAGES.len());
+    let got = read_jsonl(&got);
+    // STEERING_CMD frames the node sent: (wall ns at send, ENABLE)
+    let steer: Vec<(i64, bool)> = got
+        .iter()
+        .filter(|g| g["topic"] == "/pacmod/can_tx" && g["msg"]["id"] == 0x12C)
+        .map(|g| {
+            let b0 = g["msg"]["data"]["bytes"][0]
+                .as_i64()
+                .expect("data.bytes[0]");
+            (stamp_ns(&g["msg"]["header"]), b0 & 1 == 1)
+        })
+        .collect();
+    assert!(
+        steer.len() > 100,
+        "{} STEERING_CMD frames tapped",
+        steer.len()
+    );
+    let logs = log_lines(&node_log);
+    let disengaged: Vec<(i64, &str)> = logs
+        .iter()
+        .filter(|(_, l)| l.contains("node disengaged"))
+        .map(|(t, l)| (*t, l.as_str()))
+        .collect();
+    println!("\nfault rows over DDS (transport: Cyclone DDS -> e2e-steer run --sim-pacmod, loopback netns; wall clock)");
+    println!("| fault | detection ms | ENABLE=0 on the wire ms (from fault) | cause | result |");
+    println!("|---|---|---|---|---|");
+    let mut failures = Vec::new();
+    for (k, (_, kind, n, expect)) in FAULTS.iter().enumerate() {
+        let t_f = hostile_ns[k];
+        let next_engage = engage_ns
+            .iter()
+            .copied()
+            .find(|&e| e > t_f)
+            .unwrap_or(i64::MAX);
+        let next_fault = hostile_ns.get(k + 1).copied().unwrap_or(i64::MAX);
+        let window_end = next_engage.min(next_fault);
+        let det = disengaged
+            .iter()
+            .find(|(t, _)| *t >= t_f && *t < window_end);
+        let off = steer.iter().find(|s| s.0 >= t_f && !s.1).map(|s| s.0);
+        let was_engaged = steer.iter().rev().find(|s| s.0 < t_f).is_some_and(|s| s.1);
+        let mut why = Vec::new();
+        if !was_engaged {
+            why.push("not engaged at the fault".to_string());
+        }
+        let cause = det.map_or("none".to_string(), |(_, l)| {
+            l.split("cause=").nth(1).unwrap_or("?").trim().to_string()
+        });
+        if expect.is_empty() {
+            // must not disengage while good frames go on (malformed CDR), or
+            // may (the huge message, if it arrives, fails to decode)
+            if *kind == "malformed_cdr" && det.is_some() {
+                why.push(format!(
+                    "disengaged ({cause}) on malformed CDR beside good frames"
+                ));
+            }
+        } else {
+            if !cause.contains(expect) {
+                why.push(format!("cause {cause}, expected {expect}"));
+            }
+            match (det, off) {
+                (Some((td, _)), Some(te)) if te - td <= 33 * MS + 10 * MS => {}
+                (Some(_), Some(_)) => {
+                    why.push("ENABLE=0 later than one period after the log line".into())
+                }
+                _ => why.push("no disengage".into()),
+            }
+            if let Some(te) = off {
+                if let Some(s) = steer.iter().find(|s| s.0 > te && s.0 < next_engage && s.1) {
+                    why.push(format!(
+                        "ENABLE=1 {:.0} ms after the disengage without a re-engage",
+                        (s.0 - te) as f64 * 1e-6
+                    ));
+                }
+            }
+        }
+        let ms_of = |t: Option<i64>| {
+            t.map_or("-".to_string(), |t| {
+                format!("{:.1}", (t - t_f) as f64 * 1e-6)
+            })
+        };
+        println!(
+            "| camera over DDS: {kind} ({n}) | {} | {} | `{cause}` | {} |",
+            ms_of(det.map(|d| d.0)),
+            ms_of(if det.is_some() { off } else { None }),
+            if why.is_empty() {
+                "pass".to_string()
+            } else {
+                format!("FAIL: {}", why.join("; "))
+            }
+        );
+        failures.extend(why.into_iter().map(|w| format!("{kind}: {w}")));
+    }
+    // the 50 MiB message: the camera gap it caused on the publisher's side
+    // (writing it takes the Python peer a while), and the node steering
+    // again after the last re-engage
+    let cam_sends: Vec<i64> = sent
+        .iter()
+        .filter(|s| s["topic"] == "/interfacea/link2/image/compressed")
+        .map(|s| i64_of(&s["send_unix_ns"]))
+        .collect();
+    let huge_ns = hostile_ns[3];
+    let before = cam_sends.iter().rev().find(|&&t| t < huge_ns).copied();
+    let after = cam_sends.iter().find(|&&t| t > huge_ns).copied();
+    let last_engage = *engage_ns.last().expect("engages");
+    let engaged_at_end = steer
+        .iter()
+        .filter(|s| s.0 > last_engage + 500 * MS && s.1)
+        .count();
+    let last_diag = got
+        .iter()
+        .filter(|g| g["topic"] == "/diagnostics")
+        .filter_map(|g| g["msg"]["status"][0]["values"].as_array())
+        .next_back()
+        .map(|v| {
+            v.iter()
+                .filter(|kv| {
+                    ["frames", "decode", "reject", "dropped"]
+                        .iter()
+                        .any(|k| kv["key"].as_str().is_some_and(|key| key.contains(k)))
+                })
+                .map(|kv| {
+                    format!(
+                        "{}={}",
+                        kv["key"].as_str().unwrap_or("?"),
+                        kv["value"].as_str().unwrap_or("?")
+                    )
+                })
+                .collect::<Vec<_>>()
+                .join(" ")
+        })
+        .unwrap_or_default();
+    println!(
+        "50 MiB message: the publisher's camera gap around it {} ms; {engaged_at_end} ENABLE=1 frames after the last re-engage; \
+         last /diagnostics: {last_diag}",
+        match (before, after) {
+            (Some(b), Some(a)) => format!("{:.0}", (a - b) as f64 * 1e-6),
+            _ => "?".into(),
+        }
+    );
+    let drops = logs
+        .iter()
+        .filter(|(_, l)| l.contains("dropped a sample"))
+        .count();
+    println!("'dropped a sample' log lines: {drops}");
+    if engaged_at_end < 10 {
+        failures.push("not steering after the last re-engage".into());
+    }
+    if drops == 0 {
+        failures.push("the malformed CDR was not reported".into());
+    }
+    assert!(
+        failures.is_empty(),
+        "{}\n{}",
+        failures.join("\n"),
+        tail(&node_log, 40)
+    );
+}

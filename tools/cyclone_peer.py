@@ -20,7 +20,12 @@ publish: camera frames (sensor_msgs/CompressedImage JPEG, from files or
   With ``--stale-run N`` the last N frames of every ``--stale-every`` block
   are stale (a burst); ``--torque-at S:RAW`` publishes std_msgs/Float64 on
   ``/pacmod_sim/driver_torque`` (the simulated PACMod of
-  ``e2e-steer run --sim-pacmod``) at S seconds.
+  ``e2e-steer run --sim-pacmod``) at S seconds. ``--hostile-at S:KIND:N``
+  (fault matrix, issue 17) replaces the camera frames from S seconds on:
+  ``bad_format`` N frames with format "bmp", ``truncated`` N frames cut to
+  half, ``huge`` one N-MiB message (a JPEG SOI then zeros), and
+  ``malformed_cdr`` adds N samples whose CDR cannot be a CompressedImage
+  (a one-byte struct under the same type name, from a second participant).
 
 subscribe: records /e2e_steer/steering_cmd, /diagnostics and
   /e2e_steer/interventions (plus --topic NAME=TYPE) as JSON lines
@@ -170,6 +175,25 @@ def parse_events(specs, opt="--engage-at", with_token=False):
     return sorted(out)
 
 
+HOSTILE_KINDS = ("bad_format", "truncated", "huge", "malformed_cdr")
+
+
+def parse_hostile(specs):
+    out = []
+    for s in specs or []:
+        parts = s.split(":")
+        if len(parts) != 3 or parts[1] not in HOSTILE_KINDS:
+            raise SystemExit(f"--hostile-at {s!r}: expected SECONDS:{'|'.join(HOSTILE_KINDS)}:N")
+        out.append((float(parts[0]), parts[1], int(parts[2])))
+    return sorted(out)
+
+
+@dataclasses.dataclass
+class NotAnImage(R.IdlStruct, typename="sensor_msgs::msg::dds_::CompressedImage_"):
+    """Same type name as CompressedImage, one byte of CDR: malformed for the node."""
+    b: R.t.uint8 = 0
+
+
 def parse_torque(specs):
     out = []
     for s in specs or []:
@@ -227,6 +251,13 @@ def cmd_publish(a):
         torque_w = DataWriter(dp, Topic(dp, R.topic_dds_name(a.torque_topic), R.Float64), qos=Qos(
             Policy.Reliability.Reliable(duration(milliseconds=100)), Policy.Durability.Volatile,
             Policy.History.KeepLast(10)))
+    hostile = parse_hostile(a.hostile_at)
+    bad_w = None
+    if any(k == "malformed_cdr" for _, k, _ in hostile):
+        # a topic has one type per participant: the impostor needs its own
+        dp_bad = DomainParticipant(a.domain)
+        bad_w = DataWriter(dp_bad, Topic(dp_bad, R.topic_dds_name(a.camera_topic), NotAnImage), qos=SENSOR_QOS)
+    hostile_now = None  # (kind, remaining)
     poses = PoseSource([float(v) for v in a.pose_start.split(",")], a.pose_speed, a.pose_csv)
     manifest = open(a.manifest, "w") if a.manifest else None
 
@@ -280,6 +311,32 @@ def cmd_publish(a):
                     "topic": a.pose_topic, "i": i, "stamp_ns": now_ns, "frame_id": a.pose_frame_id,
                     "x": x, "y": y, "yaw": yaw, "qz": q.z, "qw": q.w,
                     "bits": [f64_bits(v) for v in (x, y, 0.0, q.x, q.y, q.z, q.w)]}) + "\n")
+        while hostile and hostile[0][0] <= t_s:
+            _, kind, n = hostile.pop(0)
+            if manifest:
+                manifest.write(json.dumps({"topic": "hostile", "kind": kind, "n": n, "t_s": t_s,
+                                           "send_unix_ns": time.time_ns()}) + "\n")
+            if kind == "malformed_cdr":
+                for j in range(n):
+                    bad_w.write(NotAnImage(b=j & 0xFF))
+            elif kind == "huge":
+                data = b"\xff\xd8" + bytes(n * 1024 * 1024 - 2)
+                cam_w.write(R.CompressedImage(R.Header(R.Time.from_ns(now_ns), a.frame_id), "jpeg", data))
+                i += 1
+                continue
+            else:
+                hostile_now = [kind, n]
+        if hostile_now is not None and hostile_now[1] > 0:
+            k = i % len(frames)
+            if hostile_now[0] == "bad_format":
+                msg = R.CompressedImage(R.Header(R.Time.from_ns(now_ns), a.frame_id), "bmp", frames[k])
+            else:
+                msg = R.CompressedImage(R.Header(R.Time.from_ns(now_ns), a.frame_id), "jpeg",
+                                        frames[k][:len(frames[k]) // 2])
+            cam_w.write(msg)
+            hostile_now[1] -= 1
+            i += 1
+            continue
         camera_on = a.camera_stop_after is None or t_s < a.camera_stop_after
         if camera_on:
             k = i % len(frames)
@@ -307,6 +364,8 @@ def to_jsonable(v, float_repr=False):
     if dataclasses.is_dataclass(v):
         return {f.name: to_jsonable(getattr(v, f.name), float_repr) for f in dataclasses.fields(v)}
     if isinstance(v, (bytes, bytearray)):
+        if len(v) <= 8:  # a CAN payload: the bytes themselves
+            return {"len": len(v), "crc32": zlib.crc32(v), "bytes": list(v)}
         return {"len": len(v), "crc32": zlib.crc32(v)}
     if isinstance(v, list):
         return [to_jsonable(x, float_repr) for x in v]
@@ -393,6 +452,8 @@ def main(argv=None):
     pub.add_argument("--engage-topic", default="/e2e_steer/engage")
     pub.add_argument("--engage-at", action="append",
                      help="SECONDS:true|false: std_msgs/Bool on --engage-topic (repeatable)")
+    pub.add_argument("--hostile-at", action="append",
+                     help="SECONDS:bad_format|truncated|huge|malformed_cdr:N (repeatable; see above)")
     pub.add_argument("--engage-request-topic", default="/e2e_steer/engage_request")
     pub.add_argument("--engage-request-at", action="append",
                      help="SECONDS:true|false[:TOKEN]: e2e_steer_msgs/EngageRequest on "
