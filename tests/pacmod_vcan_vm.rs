@@ -358,3 +358,246 @@ async fn node_and_simulated_pacmod_over_vcan0() {
     assert_eq!(sim.counters().enable_edges, 2);
     assert_eq!(ctl.state(), EngagementState::Engaged);
 }
+
+/// `ip` from the PATH (iproute2), else the VM runner's busybox.
+fn ip(args: &[&str]) {
+    let st = match std::process::Command::new("ip").args(args).status() {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            std::process::Command::new("/.vcanvm/busybox")
+                .arg("ip")
+                .args(args)
+                .status()
+        }
+        r => r,
+    };
+    let st = st.unwrap_or_else(|e| panic!("ip {args:?}: {e}"));
+    assert!(st.success(), "ip {args:?} failed: {st}");
+}
+
+/// Issue 17, item 2, the CAN row over real SocketCAN: the node core
+/// (`ControlCore`, with its camera and estimate inputs fed at 30 / 12 Hz)
+/// and the simulated PACMod on vcan0, engaged; then `ip link set vcan0
+/// down` for 500 ms and up again. Measured: detection (the core's
+/// disengage) from the link going down, the first STEERING_CMD on the wire
+/// after the link is back and its ENABLE (must be 0), no ENABLE=1 until the
+/// explicit re-engage, and the node engaged and steering after it (the
+/// adapter reopened the socket by itself). Prints the table row.
+#[tokio::test]
+#[ignore = "needs vcan: scripts/vm-tests.sh runs it in a qemu VM"]
+async fn node_core_survives_the_can_interface_going_down_and_up() {
+    use e2e_steer::node::{
+        ControlCore, ControlCoreParams, ControlInput, Estimate, FrameId, NodeOutput,
+    };
+    use e2e_steer::time::{MonoTime, RosTime};
+    require_vcan0();
+    let clock = MonotonicClock;
+    let t0 = clock.now_ns();
+    let at = |ms: u64| t0 + ms * 1_000_000;
+
+    // the wire; this socket goes down with the link too and reopens
+    let mut sniffer = open();
+    let (sniff_stop, sniff_stop_rx) = oneshot::channel::<()>();
+    let sniff = tokio::spawn(async move {
+        let mut frames: Vec<TimedFrame> = Vec::with_capacity(8192);
+        let mut events = Vec::new();
+        let stop = stop_on(sniff_stop_rx);
+        tokio::pin!(stop);
+        loop {
+            tokio::select! {
+                _ = &mut stop => break,
+                ev = sniffer.recv() => match ev {
+                    Some(BusEvent::Frame(f)) => frames.push(f),
+                    Some(other) => events.push(other),
+                    None => break,
+                },
+            }
+        }
+        (frames, events)
+    });
+    let mut sim = PacmodSim::new(SimParams::default(), clock.now_ns());
+    let mut sim_bus = open();
+    let (sim_stop, sim_stop_rx) = oneshot::channel::<()>();
+    let sim_task = tokio::spawn(async move {
+        let io = DriveIo::<SimInput, _> {
+            inputs: None,
+            outputs: None,
+        };
+        drive(
+            &mut sim_bus,
+            &mut sim,
+            &MonotonicClock,
+            io,
+            stop_on(sim_stop_rx),
+        )
+        .await
+    });
+    let mut core = ControlCore::new(&ControlCoreParams::default(), None, clock.now_ns());
+    let mut node_bus = open();
+    let (node_in, node_in_rx) = mpsc::channel::<ControlInput>(256);
+    let (out_tx, mut out_rx) = mpsc::channel::<NodeOutput>(1024);
+    let (node_stop, node_stop_rx) = oneshot::channel::<()>();
+    let node_task = tokio::spawn(async move {
+        let io = DriveIo {
+            inputs: Some(node_in_rx),
+            outputs: Some(out_tx),
+        };
+        let r = drive(
+            &mut node_bus,
+            &mut core,
+            &MonotonicClock,
+            io,
+            stop_on(node_stop_rx),
+        )
+        .await;
+        (r, core)
+    });
+    let outputs = tokio::spawn(async move {
+        let mut v = Vec::new();
+        while let Some(o) = out_rx.recv().await {
+            v.push((MonotonicClock.now_ns(), o));
+        }
+        v
+    });
+    // the camera (30 Hz) and the model (every 3rd frame, about 12 Hz)
+    let cam_in = node_in.clone();
+    let camera = tokio::spawn(async move {
+        let mut tick = tokio::time::interval(Duration::from_millis(33));
+        for i in 0..200u64 {
+            tick.tick().await;
+            let now = MonotonicClock.now_ns();
+            let seen = ControlInput::FrameSeen {
+                recv_ns: MonoTime::from_ns(now),
+            };
+            if cam_in.send(seen).await.is_err() {
+                break;
+            }
+            if i % 3 == 0 {
+                let e = Estimate {
+                    frame_seq: i,
+                    frame_stamp_ns: RosTime::from_ns(now),
+                    frame_recv_ns: MonoTime::from_ns(now),
+                    preprocessed_ns: MonoTime::from_ns(now),
+                    inferred_ns: MonoTime::from_ns(now),
+                    model_angle_rad: 0.2,
+                    frame_id: FrameId::new("interfacea_link2"),
+                };
+                if cam_in.send(ControlInput::Estimate(e)).await.is_err() {
+                    break;
+                }
+            }
+        }
+    });
+    let sleep_until = |t_ns: u64| tokio::time::sleep_until(clock.instant_at(t_ns));
+    sleep_until(at(500)).await;
+    node_in.send(ControlInput::Engage(true)).await.unwrap();
+    sleep_until(at(2000)).await;
+    // `ip` off the runtime's thread: a blocking call here would freeze the
+    // node's tasks (its watchdogs would then trip on the test's stall)
+    let down_ns = clock.now_ns();
+    tokio::task::spawn_blocking(|| ip(&["link", "set", "vcan0", "down"]))
+        .await
+        .unwrap();
+    let down_done_ns = clock.now_ns();
+    sleep_until(at(2500)).await;
+    tokio::task::spawn_blocking(|| ip(&["link", "set", "vcan0", "up"]))
+        .await
+        .unwrap();
+    let up_ns = clock.now_ns();
+    sleep_until(at(4000)).await;
+    let reengage_ns = clock.now_ns();
+    node_in.send(ControlInput::Engage(true)).await.unwrap();
+    sleep_until(at(5500)).await;
+
+    let _ = node_stop.send(());
+    let _ = sim_stop.send(());
+    let (node_report, core) = node_task.await.unwrap();
+    let sim_report = sim_task.await.unwrap();
+    camera.abort();
+    tokio::time::sleep(Duration::from_millis(20)).await;
+    let _ = sniff_stop.send(());
+    let (wire, sniff_events) = sniff.await.unwrap();
+    drop(node_in);
+    let outputs = outputs.await.unwrap();
+    println!("node drive: {node_report:?}");
+    println!("sim drive:  {sim_report:?}");
+    println!("sniffer events: {sniff_events:?}");
+    println!(
+        "ip link set down took {:.1} ms",
+        (down_done_ns - down_ns) as f64 * 1e-6
+    );
+    assert!(core.tx_check().checked() > 0);
+    assert_eq!(core.tx_check().violations(), 0);
+
+    let codec = Codec::new(DbcVersion::V3_4);
+    let cmds: Vec<(u64, bool)> = wire
+        .iter()
+        .filter_map(|f| match codec.decode(&f.frame) {
+            Ok(Message::SteeringCmd(c)) => Some((f.t_ns, c.flags.enable)),
+            _ => None,
+        })
+        .collect();
+    assert!(
+        cmds.iter().any(|c| c.1 && c.0 < down_ns),
+        "engaged before the link went down"
+    );
+    let detect = outputs.iter().find_map(|(t, o)| match o {
+        NodeOutput::Pacmod(PacmodEvent::Transition {
+            t_ns,
+            from: EngagementState::Engaged,
+            cause,
+            ..
+        }) if *t_ns >= down_ns && *t < reengage_ns => Some((*t_ns, *cause)),
+        _ => None,
+    });
+    let (detect_ns, cause) = detect.expect("the core disengaged after the link went down");
+    // the fault's instant: when the sniffer's socket saw the link go down
+    // (the `ip` command itself takes ~150 ms in the VM)
+    let link_down_ns = sniff_events
+        .iter()
+        .find_map(|e| match e {
+            BusEvent::InterfaceDown { t_ns, .. } => Some(*t_ns),
+            _ => None,
+        })
+        .unwrap_or(down_ns);
+    let first_after_up = cmds
+        .iter()
+        .find(|c| c.0 >= up_ns)
+        .copied()
+        .expect("STEERING_CMD on the wire after the link came back");
+    let enable1_before_reengage = cmds
+        .iter()
+        .filter(|c| c.0 > detect_ns && c.0 < reengage_ns && c.1)
+        .count();
+    let engaged_after = cmds
+        .iter()
+        .filter(|c| c.0 > reengage_ns + 500_000_000 && c.1)
+        .count();
+    println!(
+        "| CAN: vcan0 down 500 ms, then up (ip link, VM) | {:.1} | first frame {:.1} ms after up: ENABLE={} | `{cause:?}` | {} |",
+        detect_ns.saturating_sub(link_down_ns) as f64 * 1e-6,
+        (first_after_up.0 - up_ns) as f64 * 1e-6,
+        u8::from(first_after_up.1),
+        if !first_after_up.1 && enable1_before_reengage == 0 && engaged_after > 10 {
+            "pass"
+        } else {
+            "FAIL"
+        }
+    );
+    assert!(
+        matches!(cause, TransitionCause::ReportTimeout(_)),
+        "cause {cause:?}"
+    );
+    assert!(
+        !first_after_up.1,
+        "ENABLE=1 first on the wire after the link came back"
+    );
+    assert_eq!(
+        enable1_before_reengage, 0,
+        "ENABLE=1 before the explicit re-engage"
+    );
+    assert!(
+        engaged_after > 10,
+        "{engaged_after} ENABLE=1 frames after the re-engage"
+    );
+    assert!(node_report.bus_events > 0, "the node saw no bus event");
+}
