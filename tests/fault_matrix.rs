@@ -189,9 +189,10 @@ impl Rig {
             }
         };
         self.last_stamp_ns = stamp_ns;
-        // the slot's rule: age at arrival = receive time - stamp (0 for a
-        // stamp in the future); receive and ROS clocks coincide here
-        let stamp_age_ns = now.saturating_sub(stamp_ns);
+        // the live node's and replay's rule for the age at arrival; receive
+        // and ROS clocks coincide here
+        let stamp_age_ns =
+            e2e_steer::node::arrival_age_ns(RosTime::from_ns(stamp_ns), RosTime::from_ns(now));
         self.frame.data = data;
         self.frame.meta = Some(FrameMeta {
             seq: self.seq,
@@ -683,13 +684,11 @@ fn faults() -> Vec<Fault> {
 /// (then remove it here and update `docs/reliability.md`) or another
 /// row breaks.
 /// - corrupt scan data: the JPEG decoder accepts it and the model steers
-///   on a garbled image (no decode error);
-/// - stamps in the future: the slot takes a future stamp as age 0, so such
-///   frames are steered on as fresh.
-const KNOWN_OPEN: [&str; 2] = [
-    "camera: corrupt JPEG (4 KiB of scan data overwritten)",
-    "camera: stamps 5 s in the future",
-];
+///   on a garbled image (no decode error).
+///
+/// (Fixed: stamps in the future were taken as age 0 and steered on; now a
+/// stamp more than `node::slot::MAX_STAMP_AHEAD_NS` ahead is stale.)
+const KNOWN_OPEN: [&str; 1] = ["camera: corrupt JPEG (4 KiB of scan data overwritten)"];
 
 #[test]
 fn fault_matrix_through_the_node_core() {

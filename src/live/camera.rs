@@ -26,7 +26,7 @@ pub struct CameraRejects {
 }
 
 fn stamp_age_ns(stamp: RosTime, info: &RxInfo) -> u64 {
-    stamp.age_at(RosTime::from_ns(info.recv_unix_ns))
+    crate::node::arrival_age_ns(stamp, RosTime::from_ns(info.recv_unix_ns))
 }
 
 /// Puts the frame into the slot, tells the control loop (`FrameSeen`), and

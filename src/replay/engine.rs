@@ -715,7 +715,7 @@ impl<'o, C: FnMut() -> u64> ReplayEngine<'o, C> {
                 // ROS (wall) time when it was recorded: the stamp's age is
                 // the log time minus the stamp.
                 let (stamp, recv) = (RosTime::from_ns(stamp_ns), MonoTime::from_ns(t));
-                let age = stamp.age_at(RosTime::from_ns(t));
+                let age = crate::node::arrival_age_ns(stamp, RosTime::from_ns(t));
                 self.slot.put(stamp, recv, age, kind, frame_id, &data);
                 // Taken the moment it arrives if the rate gate admits it.
                 if self.next_tick_ns.is_none() && self.inference.admits(recv) {

@@ -31,6 +31,7 @@ pub use params::NodeParams;
 pub use perception::{Perception, PerceptionStep};
 pub use rate::FrameRateGate;
 pub use slot::{
-    CompressedCodec, Frame, FrameId, FrameMeta, FrameSlot, PayloadKind, RawEncoding, SlotStats,
+    arrival_age_ns, CompressedCodec, Frame, FrameId, FrameMeta, FrameSlot, PayloadKind,
+    RawEncoding, SlotStats,
 };
 pub use watchdog::{Watchdog, WatchdogTrip};

@@ -125,6 +125,26 @@ impl serde::Serialize for FrameId {
     }
 }
 
+/// How far ahead of its receive time a header stamp may be and still count
+/// as age 0 (clock offset between the camera's computer and the node's).
+pub const MAX_STAMP_AHEAD_NS: u64 = 100_000_000;
+
+/// A frame's age on arrival, for [`FrameSlot::put`]: the receive time (ROS
+/// clock) minus the header stamp. A stamp up to [`MAX_STAMP_AHEAD_NS`] in
+/// the future is age 0; one further ahead says nothing trustworthy about
+/// when the frame was taken, so it counts as infinitely old: its exposure
+/// time becomes the clock's origin and the frame is dropped as stale (once
+/// the node's clock is past `node.max_frame_age_ms`, i.e. always on a
+/// running computer). Issue 17 fault matrix: frames stamped 5 s ahead were
+/// steered on as fresh.
+pub fn arrival_age_ns(stamp: RosTime, recv: RosTime) -> u64 {
+    if stamp.ns() > recv.ns().saturating_add(MAX_STAMP_AHEAD_NS) {
+        u64::MAX
+    } else {
+        stamp.age_at(recv)
+    }
+}
+
 /// What is known about a frame besides its bytes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct FrameMeta {
@@ -244,6 +264,42 @@ impl FrameSlot {
     /// When the last frame arrived (for the camera watchdog).
     pub fn last_recv_ns(&self) -> Option<MonoTime> {
         self.last_recv_ns
+    }
+}
+
+#[cfg(test)]
+mod arrival_age_tests {
+    use super::*;
+
+    #[test]
+    fn stamps_far_in_the_future_are_infinitely_old() {
+        let recv = RosTime::from_ns(10_000_000_000);
+        let at = |d: i64| RosTime::from_ns((10_000_000_000i64 + d) as u64);
+        assert_eq!(arrival_age_ns(at(-30_000_000), recv), 30_000_000);
+        assert_eq!(arrival_age_ns(at(0), recv), 0);
+        assert_eq!(arrival_age_ns(at(MAX_STAMP_AHEAD_NS as i64), recv), 0);
+        assert_eq!(
+            arrival_age_ns(at(MAX_STAMP_AHEAD_NS as i64 + 1), recv),
+            u64::MAX
+        );
+        assert_eq!(arrival_age_ns(at(5_000_000_000), recv), u64::MAX);
+        // and such a frame is older than any maximum age once in the slot
+        let mut slot = FrameSlot::default();
+        slot.put(
+            at(5_000_000_000),
+            MonoTime::from_ns(1_000),
+            arrival_age_ns(at(5_000_000_000), recv),
+            PayloadKind::Compressed {
+                codec: CompressedCodec::Jpeg,
+            },
+            FrameId::new("cam"),
+            b"x",
+        );
+        let mut f = Frame::default();
+        assert!(slot.take_into(&mut f));
+        let meta = f.meta.expect("meta");
+        assert_eq!(MonoTime::from_ns(1_000).since(meta.exposure_ns), 1_000);
+        assert_eq!(meta.exposure_ns, MonoTime::from_ns(0));
     }
 }
 
