@@ -464,6 +464,13 @@ fn run_fault(params: &Params, f: &Fault) -> Row {
             "disengaged ({cause}) on a fault that must not disengage"
         ));
     }
+    // the real upstream code never trips the transmit check, faults or not
+    if r.core.tx_check().violations() != 0 {
+        why.push(format!(
+            "transmit check refused a frame: {:?}",
+            r.core.tx_check().last_violation()
+        ));
+    }
     // the node still runs and steers after the explicit re-engage
     if r.core.state() != EngagementState::Engaged {
         why.push(format!(
@@ -683,8 +690,12 @@ fn faults() -> Vec<Fault> {
 /// listed so that the test still fails when one of them starts passing
 /// (then remove it here and update `docs/reliability.md`) or another
 /// row breaks.
-/// - corrupt scan data: the JPEG decoder accepts it and the model steers
-///   on a garbled image (no decode error).
+/// - corrupt scan data: libjpeg-turbo decodes it without an error or a
+///   warning (JPEG carries no checksum; bytes that still form valid
+///   Huffman codes cannot be told from an image) and the model steers on
+///   the garbled image. A limitation rather than a bug: what bounds it is
+///   the gate (clamp, rate limit) and the transmit check, which this row
+///   still checks (no violation).
 ///
 /// (Fixed: stamps in the future were taken as age 0 and steered on; now a
 /// stamp more than `node::slot::MAX_STAMP_AHEAD_NS` ahead is stale.)
@@ -715,7 +726,7 @@ fn fault_matrix_through_the_node_core() {
             r.interventions,
             match (r.pass, KNOWN_OPEN.contains(&r.name)) {
                 (true, _) => "pass".to_string(),
-                (false, true) => format!("FAIL (open defect): {}", r.why.join("; ")),
+                (false, true) => format!("FAIL (known, see KNOWN_OPEN): {}", r.why.join("; ")),
                 (false, false) => format!("FAIL: {}", r.why.join("; ")),
             }
         );
