@@ -47,6 +47,10 @@ impl InterventionLog {
                 path: path.clone(),
                 source,
             })?;
+        let mut file = file;
+        if existed {
+            end_torn_line(&mut file, &path)?;
+        }
         if !existed {
             let parent = path
                 .parent()
@@ -94,6 +98,36 @@ impl InterventionLog {
     }
 }
 
+/// A log whose last line has no newline (the computer lost power during a
+/// write; a single `write` of one line is not torn by SIGKILL) gets one
+/// before anything is appended, so the next record is a line of its own
+/// and the torn fragment stays a single unparsable line (warned about).
+fn end_torn_line(file: &mut File, path: &Path) -> Result<(), InterventionLogError> {
+    use std::io::{Read, Seek, SeekFrom};
+    let werr = |source| InterventionLogError::Write {
+        path: path.to_path_buf(),
+        source,
+    };
+    let len = file.metadata().map_err(werr)?.len();
+    if len == 0 {
+        return Ok(());
+    }
+    let mut last = [0u8; 1];
+    let mut reader = File::open(path).map_err(werr)?;
+    reader.seek(SeekFrom::Start(len - 1)).map_err(werr)?;
+    reader.read_exact(&mut last).map_err(werr)?;
+    if last[0] != b'\n' {
+        tracing::warn!(
+            file = %path.display(),
+            "the intervention log ends in a torn line (power loss during a write?): \
+             it is kept as is and closed with a newline"
+        );
+        file.write_all(b"\n").map_err(werr)?;
+        file.sync_data().map_err(werr)?;
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -112,6 +146,26 @@ mod tests {
             position_y_m: None,
             engaged_for_ns: 5_000_000_000,
         }
+    }
+
+    #[test]
+    fn a_torn_last_line_does_not_swallow_the_next_record() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("interventions.jsonl");
+        std::fs::write(&path, "{\"t_ns\":1}\n{\"t_ns\":2,\"cau").unwrap();
+        let mut log = InterventionLog::open(&path).unwrap();
+        log.append(&rec(3)).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines.len(), 3, "{text:?}");
+        assert_eq!(lines[1], "{\"t_ns\":2,\"cau");
+        let v: serde_json::Value = serde_json::from_str(lines[2]).unwrap();
+        assert_eq!(v["t_ns"], 3);
+        // a clean file gets nothing extra
+        drop(log);
+        let mut log = InterventionLog::open(&path).unwrap();
+        log.append(&rec(4)).unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap().lines().count(), 4);
     }
 
     #[test]
