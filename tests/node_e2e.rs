@@ -1512,3 +1512,132 @@ fn live_node_survives_hostile_camera_messages_over_dds() {
         tail(&node_log, 40)
     );
 }
+
+/// Issue 17, item 2, the model-at-start and process rows over DDS:
+/// - a missing and a corrupt model file: `run` exits non-zero with an error
+///   naming `model.path` before any DDS participant exists;
+/// - SIGKILL of an engaged node after an intervention, then a restart on
+///   the same intervention log, a second intervention and SIGTERM: the log
+///   holds exactly the two records, every line complete JSON, the restarted
+///   node does not engage by itself (it needs the explicit request).
+#[test]
+#[ignore = "starts DDS: run in a loopback-only netns via scripts/node-e2e.sh"]
+fn live_node_refuses_a_bad_model_and_keeps_its_log_across_sigkill() {
+    guard();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    let _keep = Keep(dir.path().to_path_buf());
+    let (base, ilog) = params_file(d);
+    let text = std::fs::read_to_string(&base).expect("params");
+    let corrupt = d.join("corrupt.onnx");
+    std::fs::write(&corrupt, b"this is not an ONNX model\x00\x01\x02").expect("write");
+    for (what, model) in [
+        ("missing", d.join("no-such-model.onnx")),
+        ("corrupt", corrupt),
+    ] {
+        let mut doc: serde_yaml_ng::Value = serde_yaml_ng::from_str(&text).expect("YAML");
+        doc["e2e_steer"]["ros__parameters"]["model"]["path"] = model.display().to_string().into();
+        let p = d.join(format!("params_{what}.yaml"));
+        std::fs::write(&p, serde_yaml_ng::to_string(&doc).expect("YAML")).expect("write");
+        let t0 = Instant::now();
+        let out = Command::new(env!("CARGO_BIN_EXE_e2e-steer"))
+            .args(["run", "--params"])
+            .arg(&p)
+            .arg("--sim-pacmod")
+            .env("ROS_DOMAIN_ID", DOMAIN)
+            .env("NO_COLOR", "1")
+            .output()
+            .expect("run e2e-steer");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "run started with a {what} model");
+        assert!(err.contains("model"), "{what}: {err}");
+        assert!(
+            err.contains(&model.display().to_string()),
+            "{what}: the error names no path: {err}"
+        );
+        assert!(!err.contains("ROS 2 node started"), "{what}: {err}");
+        println!(
+            "| model file {what} at start | start-up error in {:.0} ms, exit {:?}: {} | pass |",
+            t0.elapsed().as_secs_f64() * 1e3,
+            out.status.code(),
+            err.lines().last().unwrap_or("").trim()
+        );
+    }
+
+    // SIGKILL, restart, SIGTERM
+    let frames = repo().join("tests/data/frames");
+    let publisher = |name: &str, engage: bool| -> Proc {
+        let mut args: Vec<String> = vec![
+            "publish".into(),
+            "--images".into(),
+            frames.join("straight.jpg").display().to_string(),
+            "--rate".into(),
+            RATE_HZ.to_string(),
+            "--duration".into(),
+            "4".into(),
+            "--wait-subscribers".into(),
+            "60".into(),
+            "--torque-at".into(),
+            format!("2.0:{TORQUE_RAW}"),
+        ];
+        if engage {
+            args.push("--engage-at".into());
+            args.push("1.0:true".into());
+        }
+        let mut p = Proc::peer(
+            "cyclone_peer publish",
+            &args,
+            &d.join(format!("{name}.err")),
+        );
+        let _ = p.wait_ready();
+        p
+    };
+    let node_log = d.join("node1.log");
+    let node = start_node(&base, &node_log);
+    let mut publ = publisher("pub1", true);
+    assert_eq!(publ.wait_exit(Duration::from_secs(60)), 0, "publisher 1");
+    let pid = i32::try_from(node.child.id()).expect("pid");
+    // SAFETY: kill(2) on our own child's pid.
+    assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0);
+    let mut node = node;
+    let rc = node.wait_exit(Duration::from_secs(10));
+    let after_kill = read_jsonl(&ilog);
+    assert_eq!(
+        after_kill.len(),
+        1,
+        "records after SIGKILL (exit {rc}):\n{}",
+        tail(&node_log, 30)
+    );
+
+    let node_log2 = d.join("node2.log");
+    let mut node2 = start_node(&base, &node_log2);
+    // no engage request: the torque must give no intervention
+    let mut publ = publisher("pub2", false);
+    assert_eq!(publ.wait_exit(Duration::from_secs(60)), 0, "publisher 2");
+    // not engaged: the driver torque is no intervention
+    std::thread::sleep(Duration::from_millis(300));
+    assert_eq!(
+        read_jsonl(&ilog).len(),
+        1,
+        "the restarted node engaged without a request:\n{}",
+        tail(&node_log2, 30)
+    );
+    let mut publ = publisher("pub3", true);
+    assert_eq!(publ.wait_exit(Duration::from_secs(60)), 0, "publisher 3");
+    node2.terminate();
+    assert_eq!(
+        node2.wait_exit(Duration::from_secs(30)),
+        0,
+        "{}",
+        tail(&node_log2, 30)
+    );
+    let text = std::fs::read_to_string(&ilog).expect("intervention log");
+    assert!(text.ends_with('\n'), "the log ends in a torn line");
+    let recs = read_jsonl(&ilog);
+    assert_eq!(recs.len(), 2, "records after restart:\n{text}");
+    println!(
+        "| process: SIGKILL engaged after an intervention (exit {rc}), restart on the same log | \
+         1 record kept; restarted node stays disengaged without a request (the torque without one gave no record); \
+         a second intervention, SIGTERM: 2 complete JSON lines | pass |"
+    );
+}
