@@ -1499,6 +1499,17 @@ fn live_node_survives_hostile_camera_messages_over_dds() {
         .filter(|(_, l)| l.contains("dropped a sample"))
         .count();
     println!("'dropped a sample' log lines: {drops}");
+    // gaps between STEERING_CMD frames on the bus (issue 17 defect: gaps
+    // over 40 ms in a soak), as the tap stamped them at send
+    let mut gaps: Vec<i64> = steer.windows(2).map(|w| w[1].0 - w[0].0).collect();
+    gaps.sort_unstable();
+    let over_40 = gaps.iter().filter(|&&g| g > 40 * MS).count();
+    println!(
+        "STEERING_CMD gaps: {} frames, p50 {:.1} ms, max {:.1} ms, {over_40} over 40 ms (informational)",
+        steer.len(),
+        gaps.get(gaps.len() / 2).copied().unwrap_or(0) as f64 * 1e-6,
+        gaps.last().copied().unwrap_or(0) as f64 * 1e-6
+    );
     if engaged_at_end < 10 {
         failures.push("not steering after the last re-engage".into());
     }
