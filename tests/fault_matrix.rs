@@ -12,6 +12,9 @@
 //! otherwise, so the latencies are the node's decision latencies, not the
 //! machine's.
 //!
+//! Two pose rows run with speed control on (`SpeedCore` on a straight route,
+//! the simulator's longitudinal plant, poses from the distance driven).
+//!
 //! Each row: drive 30 Hz camera frames through perception at
 //! `node.inference_rate_hz`, engage, hold 1.5 s, inject the fault, and
 //! measure: detection (the core's disengage output) and the first
@@ -22,6 +25,8 @@
 //! row's pass criteria and prints the rows as a Markdown table
 //! (`cargo test --test fault_matrix -- --nocapture`).
 
+mod speed_common;
+
 use e2e_steer::can::Endpoint;
 use e2e_steer::can::{CanFrame, TimedFrame};
 use e2e_steer::config::Params;
@@ -30,7 +35,8 @@ use e2e_steer::node::{
     PayloadKind, Perception, PerceptionStep, RawEncoding,
 };
 use e2e_steer::pacmod::{
-    Codec, DbcVersion, EngagementState, Message, PacmodEvent, PacmodSim, SimFault, SimParams,
+    Codec, DbcVersion, EngagementState, LongitudinalPlant, Message, PacmodEvent, PacmodSim,
+    SimFault, SimParams,
 };
 use e2e_steer::time::{MonoTime, RosTime};
 use std::path::PathBuf;
@@ -91,6 +97,15 @@ enum Model {
     Hung,
 }
 
+/// What the pose source sends (rows with speed control only).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Pose {
+    Normal,
+    Lost,
+    /// 50 m to the side of the true position.
+    Jump,
+}
+
 /// What the simulated PACMod's frames look like.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Wire {
@@ -116,12 +131,32 @@ struct Rig {
     seq: u64,
     last_stamp_ns: u64,
     pending_estimate: Option<(u64, Estimate)>,
+    /// With speed control: the route, the pose mode, the distance driven.
+    route: Option<speed_common::Route>,
+    pose: Pose,
+    distance_m: f64,
     /// (t, enable, clear_override) of every STEERING_CMD
     steering: Vec<(u64, bool, bool)>,
     outputs: Vec<(u64, NodeOutput)>,
 }
 
 impl Rig {
+    /// With speed control on (`SpeedCore` on a straight 2 km route, the
+    /// simulator's longitudinal plant, poses from the distance driven).
+    fn with_speed(params: &Params) -> Self {
+        let route = speed_common::out_and_back(2000.0, 3.5);
+        let speed = e2e_steer::speed::SpeedCore::new(
+            e2e_steer::speed::SpeedParams::default(),
+            &route.trajectory(),
+        )
+        .expect("speed core");
+        let mut r = Self::new(params);
+        r.core = ControlCore::new(&params.control_core(), Some(speed), 0);
+        r.route = Some(route);
+        r.distance_m = 100.0;
+        r
+    }
+
     fn new(params: &Params) -> Self {
         let perception =
             e2e_steer::replay::perception_from_params(params).expect("perception of sim.yaml");
@@ -143,6 +178,9 @@ impl Rig {
             seq: 0,
             last_stamp_ns: 0,
             pending_estimate: None,
+            route: None,
+            pose: Pose::Normal,
+            distance_m: 0.0,
             steering: Vec::new(),
             outputs: Vec::new(),
         }
@@ -234,6 +272,21 @@ impl Rig {
             }
             if burst && n == 0 {
                 self.seq += 1;
+            }
+            if let Some(route) = &self.route {
+                self.distance_m += self.sim.plant().speed_m_s() * CAMERA_PERIOD_NS as f64 * 1e-9;
+                let (x, y, yaw, _) = route.at(self.distance_m);
+                let side = if self.pose == Pose::Jump { 50.0 } else { 0.0 };
+                if self.pose != Pose::Lost {
+                    self.core.handle_input(
+                        ControlInput::Pose {
+                            x_m: x - side * yaw.sin(),
+                            y_m: y + side * yaw.cos(),
+                            yaw_rad: yaw,
+                        },
+                        now,
+                    );
+                }
             }
             // inference at the rate on the newest frame
             if now >= self.next_infer_ns && self.frame.meta.is_some() && self.model != Model::Hung {
@@ -346,6 +399,11 @@ struct Fault {
     override_like: bool,
     /// `false`: the fault must not disengage (the row checks that).
     disengages: bool,
+    /// With speed control (pose rows).
+    speed: bool,
+    /// When the fault is cleared, and the explicit re-engage, after the fault.
+    clear_after_ns: u64,
+    reengage_after_ns: u64,
 }
 
 struct Row {
@@ -364,7 +422,11 @@ fn ms(ns: u64) -> f64 {
 }
 
 fn run_fault(params: &Params, f: &Fault) -> Row {
-    let mut r = Rig::new(params);
+    let mut r = if f.speed {
+        Rig::with_speed(params)
+    } else {
+        Rig::new(params)
+    };
     r.run_until(ENGAGE_AT_NS);
     r.engage();
     r.run_until(FAULT_AT_NS);
@@ -377,13 +439,14 @@ fn run_fault(params: &Params, f: &Fault) -> Row {
     }
     let n_out = r.outputs.len();
     (f.inject)(&mut r);
-    r.run_until(FAULT_AT_NS + CLEAR_AFTER_NS);
+    r.run_until(FAULT_AT_NS + f.clear_after_ns);
     (f.clear)(&mut r);
-    r.run_until(FAULT_AT_NS + REENGAGE_AFTER_NS);
+    r.run_until(FAULT_AT_NS + f.reengage_after_ns);
     let reengage_ns = r.t;
     let before_reengage = r.steering.clone();
     r.engage();
-    r.run_until(FAULT_AT_NS + END_AFTER_NS);
+    let end_ns = FAULT_AT_NS + f.reengage_after_ns + (END_AFTER_NS - REENGAGE_AFTER_NS);
+    r.run_until(end_ns);
 
     // detection: the first disengage output after the fault
     let mut detect: Option<(u64, String)> = None;
@@ -481,7 +544,7 @@ fn run_fault(params: &Params, f: &Fault) -> Row {
     let steering_after = r
         .steering
         .iter()
-        .filter(|s| s.0 > FAULT_AT_NS + END_AFTER_NS - 500 * MS && s.1)
+        .filter(|s| s.0 > end_ns - 500 * MS && s.1)
         .count();
     if steering_after < 10 {
         why.push(format!(
@@ -516,8 +579,28 @@ fn faults() -> Vec<Fault> {
         clear,
         override_like: false,
         disengages: true,
+        speed: false,
+        clear_after_ns: CLEAR_AFTER_NS,
+        reengage_after_ns: REENGAGE_AFTER_NS,
+    };
+    // the speed core holds, ramps down to a stop, then asks to disengage
+    let pose_row = |name, expect, inject: fn(&mut Rig)| Fault {
+        speed: true,
+        clear_after_ns: 16_000 * MS,
+        reengage_after_ns: 18_000 * MS,
+        ..f(name, expect, inject, |r: &mut Rig| r.pose = Pose::Normal)
     };
     vec![
+        pose_row(
+            "pose: loss (no poses; speed control on)",
+            "Speed(OffRoute(PoseTimeout",
+            |r| r.pose = Pose::Lost,
+        ),
+        pose_row(
+            "pose: a 50 m jump sideways (held; speed control on)",
+            "Speed(OffRoute(TooFar",
+            |r| r.pose = Pose::Jump,
+        ),
         f(
             "camera: stall (frames stop)",
             "CameraTimeout",
