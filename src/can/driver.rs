@@ -38,6 +38,13 @@ pub struct DriveReport {
     pub outputs: u64,
     /// Outputs dropped because the output channel was full or closed.
     pub outputs_dropped: u64,
+    /// Endpoint deadlines handled, and how late the loop woke for them
+    /// (now - deadline): the wake-up latency that shows as gaps between
+    /// periodic frames (a frame due 33 ms after the last one and sent 8 ms
+    /// late is a 41 ms gap).
+    pub deadlines: u64,
+    pub deadline_late_max_ns: u64,
+    pub deadlines_late_over_5ms: u64,
 }
 
 /// Channels between the application and a driven endpoint (both optional).
@@ -80,6 +87,9 @@ where
         inputs: 0,
         outputs: 0,
         outputs_dropped: 0,
+        deadlines: 0,
+        deadline_late_max_ns: 0,
+        deadlines_late_over_5ms: 0,
     };
     tokio::pin!(stop);
     let mut inputs_open = io.inputs.is_some();
@@ -90,7 +100,13 @@ where
     };
     loop {
         let now = clock.now_ns();
-        if ep.next_deadline().is_some_and(|d| d <= now) {
+        if let Some(d) = ep.next_deadline().filter(|&d| d <= now) {
+            let late = now - d;
+            r.deadlines += 1;
+            r.deadline_late_max_ns = r.deadline_late_max_ns.max(late);
+            if late > 5_000_000 {
+                r.deadlines_late_over_5ms += 1;
+            }
             ep.handle_timeout(now);
         }
         flush(bus, ep, now, &mut io.outputs, &mut r);
@@ -185,7 +201,7 @@ async fn sleep_opt<C: Clock>(deadline: Option<u64>, clock: &C, fine: &mut Option
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::can::clock::MonotonicClock;
+    use crate::can::clock::{Clock, MonotonicClock};
     use crate::can::inproc::InProcHub;
     use crate::can::{CanFrame, TimedFrame};
     use std::time::Duration;
@@ -250,6 +266,52 @@ mod tests {
             out: vec![],
             events: 0,
         }
+    }
+
+    /// A deadline 20 ms in the past when the loop starts: handled at once,
+    /// counted, and its lateness is at least those 20 ms.
+    struct Overdue {
+        deadline: Option<u64>,
+    }
+
+    impl Endpoint for Overdue {
+        type Input = ();
+        type Output = ();
+        fn handle_frame(&mut self, _: &TimedFrame, _: u64) {}
+        fn handle_timeout(&mut self, _: u64) {
+            self.deadline = None;
+        }
+        fn poll_transmit(&mut self, _: u64) -> Option<CanFrame> {
+            None
+        }
+        fn next_deadline(&self) -> Option<u64> {
+            self.deadline
+        }
+        fn is_finished(&self) -> bool {
+            self.deadline.is_none()
+        }
+    }
+
+    #[tokio::test]
+    async fn late_deadlines_are_counted_with_their_lateness() {
+        let hub = InProcHub::new(MonotonicClock);
+        let mut bus = hub.endpoint(4);
+        let now = MonotonicClock.now_ns();
+        let mut ep = Overdue {
+            deadline: Some(now - 20_000_000),
+        };
+        let r = drive(
+            &mut bus,
+            &mut ep,
+            &MonotonicClock,
+            DriveIo::default(),
+            std::future::pending(),
+        )
+        .await;
+        assert_eq!(r.end, DriveEnd::Finished);
+        assert_eq!(r.deadlines, 1);
+        assert_eq!(r.deadlines_late_over_5ms, 1);
+        assert!(r.deadline_late_max_ns >= 20_000_000, "{r:?}");
     }
 
     #[tokio::test]

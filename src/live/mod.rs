@@ -127,6 +127,12 @@ pub struct RunReport {
     pub preprocess: crate::node::control::StageLatency,
     pub inference: crate::node::control::StageLatency,
     pub end_to_end: crate::node::control::StageLatency,
+    /// The control loop's deadlines (periodic frames, watchdogs) and how
+    /// late it woke for them: `control_late_max_ms` above 7 ms is a gap over
+    /// 40 ms between STEERING_CMD frames.
+    pub control_deadlines: u64,
+    pub control_late_max_ms: f64,
+    pub control_late_over_5ms: u64,
 }
 
 /// The camera frames of a run: every message the camera callback got is
@@ -458,6 +464,9 @@ impl Started {
             preprocess: pre_l,
             inference: inf_l,
             end_to_end: e2e_l,
+            control_deadlines: report.run.deadlines,
+            control_late_max_ms: report.run.deadline_late_max_ns as f64 * 1e-6,
+            control_late_over_5ms: report.run.deadlines_late_over_5ms,
         }
     }
 }
@@ -639,9 +648,13 @@ mod tests {
             preprocess: Default::default(),
             inference: Default::default(),
             end_to_end: Default::default(),
+            control_deadlines: 10,
+            control_late_max_ms: 8.5,
+            control_late_over_5ms: 1,
         })
         .unwrap();
         assert_eq!(v["camera"]["dropped_stale"], 8);
+        assert_eq!(v["control_late_max_ms"], 8.5);
         assert_eq!(v["can_frames_out"], 2);
     }
 }
