@@ -3,8 +3,8 @@
 # Debian machine (apt packages, the Python reference-tool venv) and runs
 # every test: unit and integration tests (against onnxruntime, OpenCV,
 # cantools, rosbags), the SocketCAN tests inside a qemu VM with vcan, and
-# the DDS interop tests and the live node end to end (scripts/node-e2e.sh)
-# inside a loopback-only network namespace.
+# the DDS interop tests, the live node end to end (scripts/node-e2e.sh) and
+# a 2-minute soak (scripts/soak.sh) inside a loopback-only network namespace.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
@@ -49,5 +49,8 @@ scripts/ros-interop.sh
 
 step "live node end to end: e2e-steer run --sim-pacmod vs Cyclone DDS (loopback-only network namespace)"
 scripts/node-e2e.sh
+
+step "soak, 2 minutes (scripts/soak.sh: 1920x1208 JPEG at 30 Hz over Cyclone DDS, loopback-only network namespace)"
+scripts/soak.sh
 
 step "done"
