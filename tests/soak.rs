@@ -8,11 +8,16 @@
 //! interventions recorded, and the gaps between STEERING_CMD frames on the
 //! (in-process, tapped) bus.
 //!
-//! Asserted: every override is recorded exactly once (topic and log); RSS
+//! Asserted: every override that found the node engaged is recorded
+//! exactly once (topic and log), and the disengages that were not an
+//! override are printed with their cause (on a loaded machine a stall of
+//! the process can trip the report watchdog: a correct disengage, but the
+//! next override then finds the node disengaged); RSS
 //! grows by less than 20 MiB from the 10 s mark to the end; the node exits
 //! cleanly. The gaps over 40 ms are printed with their times; they are
 //! asserted to be none only with `E2E_STEER_SOAK_STRICT=1` (the issue's
-//! target; on a shared 2-core CI machine other jobs cause them too).
+//! target; on a shared 2-core CI machine other jobs cause them too), which
+//! also requires every override to find the node engaged.
 //!
 //! DDS: `#[ignore]`d for a plain `cargo test`; `scripts/soak.sh` runs it in
 //! a loopback-only network namespace.
@@ -208,10 +213,19 @@ fn soak() {
         overrides.push(t);
         args.push("--torque-at".into());
         args.push(format!("{t}:4.0"));
+        // re-engage after it, and again 10 s before the next one (in case
+        // a watchdog disengaged the node meanwhile)
         args.push("--engage-at".into());
         args.push(format!("{}:true", t + 5));
+        if t + 50 < soak_s {
+            args.push("--engage-at".into());
+            args.push(format!("{}:true", t + 50));
+        }
         t += 60;
     }
+    let manifest = d.join("sent.jsonl");
+    args.push("--manifest".into());
+    args.push(manifest.display().to_string());
     let (mut publ, _po) = peer(&args, &d.join("pub.err"));
     let t0 = Instant::now();
     let mut rss = Vec::new(); // (s, KiB)
@@ -305,8 +319,37 @@ fn soak() {
             w[0].0, w[1].0, w[0].1, w[1].1
         );
     }
-    assert_eq!(interventions, overrides.len(), "interventions on the topic");
-    assert_eq!(logged, overrides.len(), "interventions in the log");
+    // every override that found the node engaged is recorded exactly once
+    let torque_ns: Vec<i64> = jsonl(&manifest)
+        .iter()
+        .filter(|m| m["topic"] == "/pacmod_sim/driver_torque")
+        .filter_map(|m| m["send_unix_ns"].as_i64())
+        .collect();
+    assert_eq!(torque_ns.len(), overrides.len(), "overrides sent");
+    let engaged_at = |t: i64| steer.iter().rev().find(|s| s.0 < t).is_some_and(|s| s.1);
+    let expected = torque_ns.iter().filter(|&&t| engaged_at(t)).count();
+    let log = std::fs::read_to_string(&node_log).unwrap_or_default();
+    let other_disengages: Vec<&str> = log
+        .lines()
+        .filter(|l| l.contains("engagement transition from=Engaged") && !l.contains("Intervention"))
+        .collect();
+    println!(
+        "{expected} of {} overrides found the node engaged; disengages other than by an override: {}",
+        overrides.len(),
+        other_disengages.len()
+    );
+    for l in &other_disengages {
+        println!("  {l}");
+    }
+    assert_eq!(interventions, expected, "interventions on the topic");
+    assert_eq!(logged, expected, "interventions in the log");
+    if strict {
+        assert_eq!(
+            expected,
+            overrides.len(),
+            "overrides that found the node disengaged"
+        );
+    }
     let start = rss.iter().find(|(s, _)| *s >= 10).map_or(0, |r| r.1);
     let last = rss.last().map_or(0, |r| r.1);
     assert!(start > 0 && last > 0, "RSS not read: {rss:?}");
