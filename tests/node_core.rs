@@ -30,6 +30,14 @@ struct Bench {
     seq: u64,
 }
 
+impl Drop for Bench {
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            self.assert_no_tx_violation();
+        }
+    }
+}
+
 impl Bench {
     fn new() -> Self {
         Self::with_params(&ControlCoreParams::default())
@@ -74,6 +82,17 @@ impl Bench {
                 self.outputs.push(o);
             }
         }
+    }
+
+    /// The transmit check refuses nothing the real upstream code sends.
+    fn assert_no_tx_violation(&self) {
+        assert_eq!(
+            self.core.tx_check().violations(),
+            0,
+            "{:?}",
+            self.core.tx_check().last_violation()
+        );
+        assert!(self.core.tx_check().checked() > 0);
     }
 
     fn record(&mut self, f: &CanFrame, now: u64) {
@@ -337,4 +356,282 @@ fn fresh_setpoints_do_not_wait_behind_periodic_re_sends() {
             assert!(waited >= n / 3, "only {waited} of {n} waited without it");
         }
     }
+}
+
+/// Issue 17, defect 1: a camera stall at the default 12 Hz inference. The
+/// estimates follow the frames that the inference loop's rate gate takes
+/// (every second and third one of the 30 Hz camera), 10 ms after each. The
+/// last steered frame is then older than the last received one, so the
+/// setpoint timeout (250 ms from the last estimate) comes before the camera
+/// timeout (250 ms from the last frame). The stall must still be reported
+/// as a camera loss (`CameraTimeout`), counted as a watchdog trip, whatever
+/// the inference rate; a stall with frames coming (only no estimates) is an
+/// inference stall.
+#[test]
+fn a_camera_stall_is_a_camera_timeout_at_every_inference_rate() {
+    use e2e_steer::node::FrameRateGate;
+    for (rate_hz, camera_stops, phase_ms) in [12.0, 15.0, 20.0, 30.0]
+        .into_iter()
+        .flat_map(|r| [true, false].map(move |c| (r, c)))
+        .flat_map(|(r, c)| (0..6u64).map(move |p| (r, c, p * 17)))
+    {
+        {
+            let mut params = ControlCoreParams::default();
+            params.node.inference_rate_hz = rate_hz;
+            let mut b = Bench::with_params(&params);
+            let mut gate = FrameRateGate::new(params.node.inference_period_ns());
+            let mut next_frame = 0u64;
+            let mut due: Vec<(u64, u64)> = Vec::new();
+            let mut stop_at = u64::MAX;
+            let mut last_frame = 0u64;
+            let mut engaged_at = None;
+            b.run_for(6000 * MS, |b| {
+                if b.t >= next_frame {
+                    next_frame += 33 * MS + STEP_NS;
+                    // frames go on when only the inference stalls
+                    if b.t < stop_at || !camera_stops {
+                        b.frame_seen();
+                        last_frame = b.t;
+                        if gate.offer(mono(b.t)) && b.t < stop_at {
+                            due.push((b.t + 10 * MS, b.t));
+                        }
+                    }
+                }
+                if let Some(&(at, recv)) = due.first() {
+                    if b.t >= at {
+                        due.remove(0);
+                        b.seq += 1;
+                        let e = Estimate {
+                            frame_seq: b.seq,
+                            frame_stamp_ns: RosTime::from_ns(recv),
+                            frame_recv_ns: mono(recv),
+                            preprocessed_ns: mono(recv + 4 * MS),
+                            inferred_ns: mono(at),
+                            model_angle_rad: 0.1,
+                            frame_id: e2e_steer::node::FrameId::new("cam"),
+                        };
+                        let now = b.t;
+                        b.core.handle_input(ControlInput::Estimate(e), now);
+                    }
+                }
+                if b.t == 1000 * MS {
+                    b.engage();
+                }
+                if engaged_at.is_none() && b.core.state() == EngagementState::Engaged {
+                    engaged_at = Some(b.t);
+                    // stop in different phases of the rate gate
+                    stop_at = b.t + 2000 * MS + phase_ms * MS;
+                }
+            });
+            assert!(engaged_at.is_some(), "{rate_hz} Hz: {:?}", b.outputs);
+            let expected = if camera_stops {
+                NodeDisengageCause::CameraTimeout
+            } else {
+                NodeDisengageCause::InferenceStall
+            };
+            let transitions: Vec<_> = b
+                .outputs
+                .iter()
+                .filter_map(|o| match o {
+                    NodeOutput::Pacmod(e2e_steer::pacmod::PacmodEvent::Transition {
+                        cause,
+                        ..
+                    }) => Some(*cause),
+                    _ => None,
+                })
+                .collect();
+            assert_eq!(
+                b.disengaged_causes(),
+                vec![expected],
+                "{rate_hz} Hz, camera stops: {camera_stops}, phase {phase_ms} ms: {transitions:?}",
+            );
+            let last_diag = b
+                .outputs
+                .iter()
+                .rev()
+                .find_map(|o| match o {
+                    NodeOutput::Diagnostics(d) => Some(d.clone()),
+                    _ => None,
+                })
+                .expect("diagnostics");
+            assert_eq!(last_diag.watchdog_trips, 1, "{rate_hz} Hz");
+            let level = e2e_steer::live::outputs::diagnostics_msg(&last_diag).status[0].level;
+            assert_eq!(level, 2, "{rate_hz} Hz: /diagnostics ERROR");
+            // ENABLE=0 within one command period of the detection, and at
+            // most a camera timeout (+ one period) after the last frame
+            let last = if camera_stops { last_frame } else { stop_at };
+            let off = b.first_disabled_cmd_after(last).expect("ENABLE=0 sent");
+            assert!(
+                off - last <= (250 + 34) * MS,
+                "{rate_hz} Hz: {} ms",
+                (off - last) / MS
+            );
+        }
+    }
+}
+
+/// Issue 17, defect 4: `/diagnostics` carries the latency of a recent
+/// window (the last 60 s) beside the totals since the start, so that
+/// recent trouble is not hidden by hours of good frames (and the other way
+/// round). Here 90 s of 30 ms frame-in -> pre-processed latency, then 90 s
+/// of 4 ms: the totals keep the 30 ms p99, the recent window shows 4 ms.
+#[test]
+fn diagnostics_publish_a_recent_latency_window_beside_the_totals() {
+    let mut b = Bench::new();
+    let mut next_est = 0u64;
+    let mut pre_ms = 30u64;
+    b.run_for(180_000 * MS, |b| {
+        if b.t >= 90_000 * MS {
+            pre_ms = 4;
+        }
+        if b.t >= next_est {
+            next_est += 83 * MS;
+            b.seq += 1;
+            let now = b.t;
+            let recv = now.saturating_sub(pre_ms * MS + 2 * MS);
+            let e = Estimate {
+                frame_seq: b.seq,
+                frame_stamp_ns: RosTime::from_ns(recv),
+                frame_recv_ns: mono(recv),
+                preprocessed_ns: mono(recv + pre_ms * MS),
+                inferred_ns: mono(now),
+                model_angle_rad: 0.0,
+                frame_id: e2e_steer::node::FrameId::new("cam"),
+            };
+            b.core.handle_input(ControlInput::Estimate(e), now);
+        }
+    });
+    let d = b
+        .outputs
+        .iter()
+        .rev()
+        .find_map(|o| match o {
+            NodeOutput::Diagnostics(d) => Some(d.clone()),
+            _ => None,
+        })
+        .expect("diagnostics");
+    let ms = |us: f64| us / 1e3;
+    assert!((ms(d.preprocess.p99_us) - 30.0).abs() < 0.1, "{d:?}");
+    assert!((ms(d.preprocess_recent.p99_us) - 4.0).abs() < 0.1, "{d:?}");
+    assert!((ms(d.preprocess_recent.max_us) - 4.0).abs() < 0.1, "{d:?}");
+    // the window holds about 60 s of 12 Hz estimates, the totals all
+    let n = d.preprocess_recent.count;
+    assert!((50 * 12..=61 * 12 + 1).contains(&n), "{n}");
+    assert!(d.preprocess.count > 2000, "{}", d.preprocess.count);
+    assert_eq!(d.recent_window_s, 60.0);
+    let msg = e2e_steer::live::outputs::diagnostics_msg(&d);
+    let value = |k: &str| {
+        msg.status[0]
+            .values
+            .iter()
+            .find(|kv| kv.key == k)
+            .map(|kv| kv.value.clone())
+            .unwrap_or_else(|| panic!("no {k} in /diagnostics"))
+    };
+    let num = |k: &str| value(k).parse::<f64>().unwrap();
+    assert!((num("preprocess_latency_p99_ms_60s") - 4.0).abs() < 0.1);
+    assert!((num("preprocess_latency_p99_ms") - 30.0).abs() < 0.1);
+    let _ = value("end_to_end_latency_p99_ms_60s");
+    let _ = value("inference_latency_p99_ms_60s");
+}
+
+/// Issue 17, who may engage: with `engage_auth: token`, a plain
+/// `std_msgs/Bool true` and a request with a wrong token are refused (an
+/// `EngageRefused` output, logged by the output thread), ENABLE=1 never
+/// goes out for them; the right token engages; requests closer than the
+/// minimum interval are refused; a plain disengage always works.
+#[test]
+fn an_engage_without_the_token_is_refused_and_a_disengage_always_works() {
+    use e2e_steer::node::{EngageAuth, EngageParams, EngageRefused, EngageVia};
+    let params = ControlCoreParams {
+        engage: EngageParams {
+            auth: EngageAuth::Token,
+            min_interval_ns: 1000 * MS,
+        },
+        ..ControlCoreParams::default()
+    };
+    let mut b = Bench::with_params(&params);
+    b.drive_with(500 * MS, 0.1);
+    let refused = |b: &Bench| -> Vec<(EngageRefused, EngageVia)> {
+        b.outputs
+            .iter()
+            .filter_map(|o| match o {
+                NodeOutput::EngageRefused { why, via, .. } => Some((*why, *via)),
+                _ => None,
+            })
+            .collect()
+    };
+    let t0 = b.t;
+    b.engage(); // std_msgs/Bool true
+    b.drive_with(1500 * MS, 0.1);
+    let now = b.t;
+    b.core.handle_input(
+        ControlInput::EngageRequest {
+            engage: true,
+            token_valid: false,
+        },
+        now,
+    );
+    b.drive_with(1500 * MS, 0.1);
+    assert_eq!(
+        refused(&b),
+        vec![
+            (EngageRefused::NotAuthorized, EngageVia::Plain),
+            (
+                EngageRefused::NotAuthorized,
+                EngageVia::Token { valid: false }
+            )
+        ]
+    );
+    assert_eq!(b.core.state(), EngagementState::Disengaged);
+    assert!(b.steering.iter().filter(|s| s.0 >= t0).all(|s| !s.1));
+    // the right token engages
+    let now = b.t;
+    b.core.handle_input(
+        ControlInput::EngageRequest {
+            engage: true,
+            token_valid: true,
+        },
+        now,
+    );
+    b.drive_with(500 * MS, 0.1);
+    assert_eq!(b.core.state(), EngagementState::Engaged);
+    // a plain disengage always works
+    b.core.handle_input(ControlInput::Engage(false), b.t);
+    b.drive_with(100 * MS, 0.1);
+    assert_eq!(b.core.state(), EngagementState::Disengaged);
+    // two valid requests 300 ms apart (the first > 1 s after the last one):
+    // the first engages, the second is refused
+    b.drive_with(1000 * MS, 0.1);
+    let valid = ControlInput::EngageRequest {
+        engage: true,
+        token_valid: true,
+    };
+    let now = b.t;
+    b.core.handle_input(valid, now);
+    b.drive_with(300 * MS, 0.1);
+    assert_eq!(b.core.state(), EngagementState::Engaged);
+    b.core.handle_input(ControlInput::Engage(false), b.t);
+    let now = b.t;
+    b.core.handle_input(valid, now);
+    b.drive_with(300 * MS, 0.1);
+    assert_eq!(
+        refused(&b).last(),
+        Some(&(EngageRefused::RateLimited, EngageVia::Token { valid: true }))
+    );
+    assert_eq!(refused(&b).len(), 3);
+    assert_eq!(b.core.state(), EngagementState::Disengaged);
+    assert_eq!(b.core.engage_gate().refused(), 3);
+    // and /diagnostics counts them (published once a second)
+    b.drive_with(1100 * MS, 0.1);
+    let d = b
+        .outputs
+        .iter()
+        .rev()
+        .find_map(|o| match o {
+            NodeOutput::Diagnostics(d) => Some(d.clone()),
+            _ => None,
+        })
+        .expect("a diagnostics snapshot");
+    assert_eq!(d.engage_refused, 3);
 }

@@ -733,6 +733,25 @@ fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one
         "every received frame was steered on, dropped as stale or overwritten by a newer one"
     );
     assert!(dropped_stale > 0, "no stale frame was dropped");
+    // the exit report accounts for the camera frames too (issue 17):
+    // the final counters, at least those of the last /diagnostics
+    let cam = &report["camera"];
+    assert_eq!(i64_of(&cam["rejected_format"]), 0, "{cam}");
+    assert!(i64_of(&cam["into_slot"]) >= received, "{cam}");
+    assert!(i64_of(&cam["received"]) <= frames.len() as i64, "{cam}");
+    assert!(i64_of(&cam["used"]) >= estimates, "{cam}");
+    assert!(i64_of(&cam["dropped_stale"]) >= dropped_stale, "{cam}");
+    assert_eq!(
+        i64_of(&cam["received"]),
+        i64_of(&cam["used"])
+            + i64_of(&cam["dropped_not_newest"])
+            + i64_of(&cam["dropped_stale"])
+            + i64_of(&cam["decode_errors"])
+            + i64_of(&cam["inference_errors"])
+            + i64_of(&cam["pending"])
+            + i64_of(&cam["rejected_format"]),
+        "the run report's camera frames add up: {cam}"
+    );
     assert!(
         dropped_stale as f64 >= bursts.len() as f64 / 4.0,
         "dropped_stale {dropped_stale} for {} stale bursts of {STALE_RUN} frames",
@@ -973,5 +992,663 @@ fn check_cropped_images(
     println!(
         "{} cropped images equal OpenCV's crop + resize",
         crops.len()
+    );
+}
+
+/// Starts `e2e-steer run --params P --sim-pacmod` and waits for
+/// "e2e_steer running" (60 s).
+fn start_node(params_path: &Path, node_log: &Path) -> Proc {
+    let child = Command::new(env!("CARGO_BIN_EXE_e2e-steer"))
+        .args(["run", "--params"])
+        .arg(params_path)
+        .arg("--sim-pacmod")
+        .env("ROS_DOMAIN_ID", DOMAIN)
+        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        .env("NO_COLOR", "1")
+        .env_remove("E2E_STEER_LOG")
+        .stdout(Stdio::piped())
+        .stderr(std::fs::File::create(node_log).expect("node log file"))
+        .spawn()
+        .expect("start e2e-steer run");
+    let mut node = Proc {
+        child,
+        name: "e2e-steer run",
+    };
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while !std::fs::read_to_string(node_log)
+        .unwrap_or_default()
+        .contains("e2e_steer running")
+    {
+        if let Some(st) = node.child.try_wait().expect("wait node") {
+            panic!(
+                "e2e-steer run exited ({st}) before running:\n{}",
+                tail(node_log, 30)
+            );
+        }
+        assert!(
+            Instant::now() < deadline,
+            "node not running after 60 s:\n{}",
+            tail(node_log, 30)
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    node
+}
+
+/// Issue 17, item 3 (who may engage) over DDS: the node with
+/// `io.engage_auth: token` against a Cyclone DDS peer. A `std_msgs/Bool
+/// true` on `/e2e_steer/engage`, an `EngageRequest` with a wrong token and
+/// one without a token are refused and logged (with the publisher's GID,
+/// never the token) and no engaged command goes out for them; the right
+/// token engages; a second right request within `engage_min_interval_ms`
+/// is refused as rate-limited; a plain `Bool false` from anyone
+/// disengages; `/diagnostics` counts the refusals. Also: with the token
+/// file missing, `run` exits with an error naming `io.engage_token_file`
+/// before any DDS participant exists.
+#[test]
+#[ignore = "starts DDS: run in a loopback-only netns via scripts/node-e2e.sh"]
+fn live_node_engages_only_with_the_token_over_dds() {
+    guard();
+    const TOKEN: &str = "node-e2e-test-token-5f3a9c";
+    const PLAIN_S: f64 = 1.0;
+    const WRONG_S: f64 = 2.2;
+    const EMPTY_S: f64 = 3.4;
+    const RIGHT_S: f64 = 4.6;
+    const AGAIN_S: f64 = 5.0;
+    const OFF_S: f64 = 6.2;
+    const END_S: f64 = 7.5;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    let _keep = Keep(dir.path().to_path_buf());
+    let (base, _ilog) = params_file(d);
+    let mut doc: serde_yaml_ng::Value =
+        serde_yaml_ng::from_str(&std::fs::read_to_string(&base).expect("params")).expect("YAML");
+    let token_file = d.join("engage.token");
+    {
+        let io = &mut doc["e2e_steer"]["ros__parameters"]["io"];
+        io["engage_auth"] = "token".into();
+        io["engage_token_file"] = token_file.display().to_string().into();
+        io["engage_min_interval_ms"] = 1000.into();
+        io["publish_cropped_image"] = false.into();
+    }
+    let params_path = d.join("params_token.yaml");
+    std::fs::write(&params_path, serde_yaml_ng::to_string(&doc).expect("YAML")).expect("write");
+
+    // No token file: a start-up error naming the key, nothing runs.
+    let t0 = Instant::now();
+    let out = Command::new(env!("CARGO_BIN_EXE_e2e-steer"))
+        .args(["run", "--params"])
+        .arg(&params_path)
+        .arg("--sim-pacmod")
+        .env("ROS_DOMAIN_ID", DOMAIN)
+        .env("NO_COLOR", "1")
+        .output()
+        .expect("run e2e-steer");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "run started without a token file");
+    assert!(err.contains("io.engage_token_file"), "{err}");
+    assert!(!err.contains("e2e_steer running"), "{err}");
+    assert!(!err.contains("ROS 2 node started"), "{err}");
+    eprintln!(
+        "engage: missing token file refused in {:.0} ms",
+        t0.elapsed().as_secs_f64() * 1e3
+    );
+
+    std::fs::write(&token_file, format!("{TOKEN}\n")).expect("token file");
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&token_file, std::fs::Permissions::from_mode(0o600))
+            .expect("chmod 600");
+    }
+    let node_log = d.join("node.log");
+    let mut node = start_node(&params_path, &node_log);
+
+    let got = d.join("got.jsonl");
+    let mut sub = Proc::peer(
+        "cyclone_peer subscribe",
+        &[
+            "subscribe".into(),
+            "--out".into(),
+            got.display().to_string(),
+            "--duration".into(),
+            "120".into(),
+            "--wait-publishers".into(),
+            "60".into(),
+        ],
+        &d.join("sub.err"),
+    );
+    let _sub_out = sub.wait_ready();
+    let sent_path = d.join("sent.jsonl");
+    let frames = repo().join("tests/data/frames");
+    let pub_args: Vec<String> = vec![
+        "publish".into(),
+        "--images".into(),
+        frames.join("straight.jpg").display().to_string(),
+        frames.join("left_curve.jpg").display().to_string(),
+        "--rate".into(),
+        RATE_HZ.to_string(),
+        "--duration".into(),
+        END_S.to_string(),
+        "--engage-at".into(),
+        format!("{PLAIN_S}:true"),
+        "--engage-request-at".into(),
+        format!("{WRONG_S}:true:not-the-token-0123456789"),
+        "--engage-request-at".into(),
+        format!("{EMPTY_S}:true"),
+        "--engage-request-at".into(),
+        format!("{RIGHT_S}:true:{TOKEN}"),
+        "--engage-request-at".into(),
+        format!("{AGAIN_S}:true:{TOKEN}"),
+        "--engage-at".into(),
+        format!("{OFF_S}:false"),
+        "--wait-subscribers".into(),
+        "60".into(),
+        "--manifest".into(),
+        sent_path.display().to_string(),
+    ];
+    let mut publ = Proc::peer("cyclone_peer publish", &pub_args, &d.join("pub.err"));
+    let _pub_out = publ.wait_ready();
+    let rc = publ.wait_exit(Duration::from_secs(END_S as u64 + 60));
+    assert_eq!(rc, 0, "publisher failed:\n{}", tail(&d.join("pub.err"), 20));
+    std::thread::sleep(Duration::from_millis(1500)); // one more /diagnostics
+    node.terminate();
+    assert_eq!(
+        node.wait_exit(Duration::from_secs(30)),
+        0,
+        "e2e-steer run exit status:\n{}",
+        tail(&node_log, 30)
+    );
+    sub.terminate();
+    assert_eq!(
+        sub.wait_exit(Duration::from_secs(20)),
+        0,
+        "subscriber failed"
+    );
+
+    let sent = read_jsonl(&sent_path);
+    let send_at = |t_s: f64| -> i64 {
+        sent.iter()
+            .find(|s| {
+                s.get("t_s")
+                    .and_then(Value::as_f64)
+                    .is_some_and(|t| (t - t_s).abs() < 0.04)
+            })
+            .map(|s| i64_of(&s["send_unix_ns"]))
+            .unwrap_or_else(|| panic!("manifest: no engage event at {t_s} s"))
+    };
+    let (right_ns, off_ns) = (send_at(RIGHT_S), send_at(OFF_S));
+    let got = read_jsonl(&got);
+    let cmds: Vec<(i64, bool)> = got
+        .iter()
+        .filter(|g| g["topic"] == "/e2e_steer/steering_cmd")
+        .map(|g| {
+            (
+                i64_of(&g["recv_unix_ns"]),
+                g["msg"]["engaged"].as_bool().expect("engaged"),
+            )
+        })
+        .collect();
+    assert!(cmds.len() > 20, "{} steering commands", cmds.len());
+    let engaged_before = cmds.iter().filter(|c| c.1 && c.0 < right_ns).count();
+    assert_eq!(
+        engaged_before, 0,
+        "engaged before the request with the token"
+    );
+    let first_engaged = cmds
+        .iter()
+        .find(|c| c.1)
+        .unwrap_or_else(|| panic!("never engaged:\n{}", tail(&node_log, 40)));
+    assert!(
+        cmds.iter().any(|c| c.1 && c.0 < off_ns),
+        "not engaged between the token request and the disengage"
+    );
+    let engaged_after_off = cmds
+        .iter()
+        .filter(|c| c.1 && c.0 > off_ns + 500 * MS)
+        .count();
+    assert_eq!(engaged_after_off, 0, "a plain Bool false did not disengage");
+    eprintln!(
+        "engage: request with the token -> first engaged steering_cmd {:.1} ms",
+        (first_engaged.0 - right_ns) as f64 * 1e-6
+    );
+
+    let log = std::fs::read_to_string(&node_log).expect("node log");
+    assert!(!log.contains(TOKEN), "the node logged the token");
+    let refused: Vec<&str> = log
+        .lines()
+        .filter(|l| l.contains("engage request refused (node::engage)"))
+        .collect();
+    assert_eq!(refused.len(), 4, "refusals logged:\n{}", refused.join("\n"));
+    assert!(refused[0].contains("NotAuthorized") && refused[0].contains("Plain"));
+    for r in &refused[1..3] {
+        assert!(
+            r.contains("NotAuthorized") && r.contains("valid: false"),
+            "{r}"
+        );
+    }
+    assert!(refused[3].contains("RateLimited") && refused[3].contains("valid: true"));
+    let received: Vec<&str> = log
+        .lines()
+        .filter(|l| l.contains("engage request received"))
+        .collect();
+    assert_eq!(received.len(), 6, "{}", received.join("\n"));
+    assert!(
+        received
+            .iter()
+            .all(|l| l.contains("publisher=") && !l.contains("publisher=0000000000000000")),
+        "the publisher's GID is logged:\n{}",
+        received.join("\n")
+    );
+    let last_refused = got
+        .iter()
+        .filter(|g| g["topic"] == "/diagnostics")
+        .filter_map(|g| {
+            g["msg"]["status"][0]["values"]
+                .as_array()?
+                .iter()
+                .find(|kv| kv["key"] == "engage_refused")
+                .and_then(|kv| kv["value"].as_str()?.parse::<i64>().ok())
+        })
+        .next_back();
+    assert_eq!(last_refused, Some(4), "/diagnostics engage_refused");
+}
+
+/// Issue 17, item 2, the camera rows over real DDS: the live node
+/// (`--sim-pacmod`, `sim.yaml`) against a Cyclone DDS publisher that,
+/// engaged, sends malformed CDR on the camera topic (good frames go on),
+/// frames with an unsupported format, truncated JPEGs and one 50 MiB
+/// message. Measured per fault, from the hostile message's send time: the
+/// node's disengage log line (detection) and the first STEERING_CMD with
+/// ENABLE=0 on the (in-process, tapped) bus as `/pacmod/can_tx` shows it;
+/// checked: the cause, no ENABLE=1 until the explicit re-engage, and the
+/// node still steering and exiting cleanly afterwards. Prints table rows.
+#[test]
+#[ignore = "starts DDS: run in a loopback-only netns via scripts/node-e2e.sh"]
+fn live_node_survives_hostile_camera_messages_over_dds() {
+    guard();
+    // (seconds, kind, n, expected cause in the disengage log line or "")
+    const FAULTS: [(f64, &str, usize, &str); 4] = [
+        (2.0, "malformed_cdr", 20, ""),
+        (3.0, "bad_format", 15, "CameraTimeout"),
+        (5.5, "truncated", 3, "PerceptionFailure(Decode)"),
+        (8.0, "huge", 50, ""),
+    ];
+    const ENGAGES: [f64; 4] = [1.0, 4.5, 7.0, 9.0];
+    const END_S: f64 = 11.0;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    let _keep = Keep(dir.path().to_path_buf());
+    let (params_path, _ilog) = params_file(d);
+    let node_log = d.join("node.log");
+    let mut node = start_node(&params_path, &node_log);
+    let got = d.join("got.jsonl");
+    let mut sub = Proc::peer(
+        "cyclone_peer subscribe",
+        &[
+            "subscribe".into(),
+            "--out".into(),
+            got.display().to_string(),
+            "--duration".into(),
+            "120".into(),
+            "--wait-publishers".into(),
+            "60".into(),
+            "--topic".into(),
+            "/pacmod/can_tx=can_msgs/msg/Frame".into(),
+        ],
+        &d.join("sub.err"),
+    );
+    let _sub_out = sub.wait_ready();
+    let sent_path = d.join("sent.jsonl");
+    let frames = repo().join("tests/data/frames");
+    let mut pub_args: Vec<String> = vec![
+        "publish".into(),
+        "--images".into(),
+        frames.join("straight.jpg").display().to_string(),
+        frames.join("left_curve.jpg").display().to_string(),
+        "--rate".into(),
+        RATE_HZ.to_string(),
+        "--duration".into(),
+        END_S.to_string(),
+        "--wait-subscribers".into(),
+        "60".into(),
+        "--manifest".into(),
+        sent_path.display().to_string(),
+    ];
+    for s in ENGAGES {
+        pub_args.push("--engage-at".into());
+        pub_args.push(format!("{s}:true"));
+    }
+    for (s, kind, n, _) in FAULTS {
+        pub_args.push("--hostile-at".into());
+        pub_args.push(format!("{s}:{kind}:{n}"));
+    }
+    let mut publ = Proc::peer("cyclone_peer publish", &pub_args, &d.join("pub.err"));
+    let _pub_out = publ.wait_ready();
+    let rc = publ.wait_exit(Duration::from_secs(END_S as u64 + 60));
+    assert_eq!(rc, 0, "publisher failed:\n{}", tail(&d.join("pub.err"), 20));
+    std::thread::sleep(Duration::from_millis(1000));
+    node.terminate();
+    assert_eq!(
+        node.wait_exit(Duration::from_secs(30)),
+        0,
+        "e2e-steer run exit status:\n{}",
+        tail(&node_log, 30)
+    );
+    sub.terminate();
+    assert_eq!(
+        sub.wait_exit(Duration::from_secs(20)),
+        0,
+        "subscriber failed"
+    );
+
+    let sent = read_jsonl(&sent_path);
+    let hostile_ns: Vec<i64> = sent
+        .iter()
+        .filter(|s| s["topic"] == "hostile")
+        .map(|s| i64_of(&s["send_unix_ns"]))
+        .collect();
+    assert_eq!(hostile_ns.len(), FAULTS.len(), "hostile events sent");
+    let engage_ns: Vec<i64> = sent
+        .iter()
+        .filter(|s| s["topic"] == "/e2e_steer/engage")
+        .map(|s| i64_of(&s["send_unix_ns"]))
+        .collect();
+    assert_eq!(engage_ns.len(), ENGAGES.len());
+    let got = read_jsonl(&got);
+    // STEERING_CMD frames the node sent: (wall ns at send, ENABLE)
+    let steer: Vec<(i64, bool)> = got
+        .iter()
+        .filter(|g| g["topic"] == "/pacmod/can_tx" && g["msg"]["id"] == 0x12C)
+        .map(|g| {
+            let b0 = g["msg"]["data"]["bytes"][0]
+                .as_i64()
+                .expect("data.bytes[0]");
+            (stamp_ns(&g["msg"]["header"]), b0 & 1 == 1)
+        })
+        .collect();
+    assert!(
+        steer.len() > 100,
+        "{} STEERING_CMD frames tapped",
+        steer.len()
+    );
+    let logs = log_lines(&node_log);
+    let disengaged: Vec<(i64, &str)> = logs
+        .iter()
+        .filter(|(_, l)| l.contains("node disengaged"))
+        .map(|(t, l)| (*t, l.as_str()))
+        .collect();
+    println!("\nfault rows over DDS (transport: Cyclone DDS -> e2e-steer run --sim-pacmod, loopback netns; wall clock)");
+    println!("| fault | detection ms | ENABLE=0 on the wire ms (from fault) | cause | result |");
+    println!("|---|---|---|---|---|");
+    let mut failures = Vec::new();
+    for (k, (_, kind, n, expect)) in FAULTS.iter().enumerate() {
+        let t_f = hostile_ns[k];
+        let next_engage = engage_ns
+            .iter()
+            .copied()
+            .find(|&e| e > t_f)
+            .unwrap_or(i64::MAX);
+        let next_fault = hostile_ns.get(k + 1).copied().unwrap_or(i64::MAX);
+        let window_end = next_engage.min(next_fault);
+        let det = disengaged
+            .iter()
+            .find(|(t, _)| *t >= t_f && *t < window_end);
+        let off = steer.iter().find(|s| s.0 >= t_f && !s.1).map(|s| s.0);
+        let was_engaged = steer.iter().rev().find(|s| s.0 < t_f).is_some_and(|s| s.1);
+        let mut why = Vec::new();
+        if !was_engaged {
+            why.push("not engaged at the fault".to_string());
+        }
+        let cause = det.map_or("none".to_string(), |(_, l)| {
+            l.split("cause=").nth(1).unwrap_or("?").trim().to_string()
+        });
+        if expect.is_empty() {
+            // must not disengage while good frames go on (malformed CDR), or
+            // may (the huge message, if it arrives, fails to decode)
+            if *kind == "malformed_cdr" && det.is_some() {
+                why.push(format!(
+                    "disengaged ({cause}) on malformed CDR beside good frames"
+                ));
+            }
+        } else {
+            if !cause.contains(expect) {
+                why.push(format!("cause {cause}, expected {expect}"));
+            }
+            match (det, off) {
+                (Some((td, _)), Some(te)) if te - td <= 33 * MS + 10 * MS => {}
+                (Some(_), Some(_)) => {
+                    why.push("ENABLE=0 later than one period after the log line".into())
+                }
+                _ => why.push("no disengage".into()),
+            }
+            if let Some(te) = off {
+                if let Some(s) = steer.iter().find(|s| s.0 > te && s.0 < next_engage && s.1) {
+                    why.push(format!(
+                        "ENABLE=1 {:.0} ms after the disengage without a re-engage",
+                        (s.0 - te) as f64 * 1e-6
+                    ));
+                }
+            }
+        }
+        let ms_of = |t: Option<i64>| {
+            t.map_or("-".to_string(), |t| {
+                format!("{:.1}", (t - t_f) as f64 * 1e-6)
+            })
+        };
+        println!(
+            "| camera over DDS: {kind} ({n}) | {} | {} | `{cause}` | {} |",
+            ms_of(det.map(|d| d.0)),
+            ms_of(if det.is_some() { off } else { None }),
+            if why.is_empty() {
+                "pass".to_string()
+            } else {
+                format!("FAIL: {}", why.join("; "))
+            }
+        );
+        failures.extend(why.into_iter().map(|w| format!("{kind}: {w}")));
+    }
+    // the 50 MiB message: the camera gap it caused on the publisher's side
+    // (writing it takes the Python peer a while), and the node steering
+    // again after the last re-engage
+    let cam_sends: Vec<i64> = sent
+        .iter()
+        .filter(|s| s["topic"] == "/interfacea/link2/image/compressed")
+        .map(|s| i64_of(&s["send_unix_ns"]))
+        .collect();
+    let huge_ns = hostile_ns[3];
+    let before = cam_sends.iter().rev().find(|&&t| t < huge_ns).copied();
+    let after = cam_sends.iter().find(|&&t| t > huge_ns).copied();
+    let last_engage = *engage_ns.last().expect("engages");
+    let engaged_at_end = steer
+        .iter()
+        .filter(|s| s.0 > last_engage + 500 * MS && s.1)
+        .count();
+    let last_diag = got
+        .iter()
+        .filter(|g| g["topic"] == "/diagnostics")
+        .filter_map(|g| g["msg"]["status"][0]["values"].as_array())
+        .next_back()
+        .map(|v| {
+            v.iter()
+                .filter(|kv| {
+                    ["frames", "decode", "reject", "dropped"]
+                        .iter()
+                        .any(|k| kv["key"].as_str().is_some_and(|key| key.contains(k)))
+                })
+                .map(|kv| {
+                    format!(
+                        "{}={}",
+                        kv["key"].as_str().unwrap_or("?"),
+                        kv["value"].as_str().unwrap_or("?")
+                    )
+                })
+                .collect::<Vec<_>>()
+                .join(" ")
+        })
+        .unwrap_or_default();
+    println!(
+        "50 MiB message: the publisher's camera gap around it {} ms; {engaged_at_end} ENABLE=1 frames after the last re-engage; \
+         last /diagnostics: {last_diag}",
+        match (before, after) {
+            (Some(b), Some(a)) => format!("{:.0}", (a - b) as f64 * 1e-6),
+            _ => "?".into(),
+        }
+    );
+    let drops = logs
+        .iter()
+        .filter(|(_, l)| l.contains("dropped a sample"))
+        .count();
+    println!("'dropped a sample' log lines: {drops}");
+    // gaps between STEERING_CMD frames on the bus (issue 17 defect: gaps
+    // over 40 ms in a soak), as the tap stamped them at send
+    let mut gaps: Vec<i64> = steer.windows(2).map(|w| w[1].0 - w[0].0).collect();
+    gaps.sort_unstable();
+    let over_40 = gaps.iter().filter(|&&g| g > 40 * MS).count();
+    println!(
+        "STEERING_CMD gaps: {} frames, p50 {:.1} ms, max {:.1} ms, {over_40} over 40 ms (informational)",
+        steer.len(),
+        gaps.get(gaps.len() / 2).copied().unwrap_or(0) as f64 * 1e-6,
+        gaps.last().copied().unwrap_or(0) as f64 * 1e-6
+    );
+    if engaged_at_end < 10 {
+        failures.push("not steering after the last re-engage".into());
+    }
+    if drops == 0 {
+        failures.push("the malformed CDR was not reported".into());
+    }
+    assert!(
+        failures.is_empty(),
+        "{}\n{}",
+        failures.join("\n"),
+        tail(&node_log, 40)
+    );
+}
+
+/// Issue 17, item 2, the model-at-start and process rows over DDS:
+/// - a missing and a corrupt model file: `run` exits non-zero with an error
+///   naming `model.path` before any DDS participant exists;
+/// - SIGKILL of an engaged node after an intervention, then a restart on
+///   the same intervention log, a second intervention and SIGTERM: the log
+///   holds exactly the two records, every line complete JSON, the restarted
+///   node does not engage by itself (it needs the explicit request).
+#[test]
+#[ignore = "starts DDS: run in a loopback-only netns via scripts/node-e2e.sh"]
+fn live_node_refuses_a_bad_model_and_keeps_its_log_across_sigkill() {
+    guard();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    let _keep = Keep(dir.path().to_path_buf());
+    let (base, ilog) = params_file(d);
+    let text = std::fs::read_to_string(&base).expect("params");
+    let corrupt = d.join("corrupt.onnx");
+    std::fs::write(&corrupt, b"this is not an ONNX model\x00\x01\x02").expect("write");
+    for (what, model) in [
+        ("missing", d.join("no-such-model.onnx")),
+        ("corrupt", corrupt),
+    ] {
+        let mut doc: serde_yaml_ng::Value = serde_yaml_ng::from_str(&text).expect("YAML");
+        doc["e2e_steer"]["ros__parameters"]["model"]["path"] = model.display().to_string().into();
+        let p = d.join(format!("params_{what}.yaml"));
+        std::fs::write(&p, serde_yaml_ng::to_string(&doc).expect("YAML")).expect("write");
+        let t0 = Instant::now();
+        let out = Command::new(env!("CARGO_BIN_EXE_e2e-steer"))
+            .args(["run", "--params"])
+            .arg(&p)
+            .arg("--sim-pacmod")
+            .env("ROS_DOMAIN_ID", DOMAIN)
+            .env("NO_COLOR", "1")
+            .output()
+            .expect("run e2e-steer");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "run started with a {what} model");
+        assert!(err.contains("model"), "{what}: {err}");
+        assert!(
+            err.contains(&model.display().to_string()),
+            "{what}: the error names no path: {err}"
+        );
+        assert!(!err.contains("ROS 2 node started"), "{what}: {err}");
+        println!(
+            "| model file {what} at start | start-up error in {:.0} ms, exit {:?}: {} | pass |",
+            t0.elapsed().as_secs_f64() * 1e3,
+            out.status.code(),
+            err.lines().last().unwrap_or("").trim()
+        );
+    }
+
+    // SIGKILL, restart, SIGTERM
+    let frames = repo().join("tests/data/frames");
+    let publisher = |name: &str, engage: bool| -> Proc {
+        let mut args: Vec<String> = vec![
+            "publish".into(),
+            "--images".into(),
+            frames.join("straight.jpg").display().to_string(),
+            "--rate".into(),
+            RATE_HZ.to_string(),
+            "--duration".into(),
+            "4".into(),
+            "--wait-subscribers".into(),
+            "60".into(),
+            "--torque-at".into(),
+            format!("2.0:{TORQUE_RAW}"),
+        ];
+        if engage {
+            args.push("--engage-at".into());
+            args.push("1.0:true".into());
+        }
+        let mut p = Proc::peer(
+            "cyclone_peer publish",
+            &args,
+            &d.join(format!("{name}.err")),
+        );
+        let _ = p.wait_ready();
+        p
+    };
+    let node_log = d.join("node1.log");
+    let node = start_node(&base, &node_log);
+    let mut publ = publisher("pub1", true);
+    assert_eq!(publ.wait_exit(Duration::from_secs(60)), 0, "publisher 1");
+    let pid = i32::try_from(node.child.id()).expect("pid");
+    // SAFETY: kill(2) on our own child's pid.
+    assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0);
+    let mut node = node;
+    let rc = node.wait_exit(Duration::from_secs(10));
+    let after_kill = read_jsonl(&ilog);
+    assert_eq!(
+        after_kill.len(),
+        1,
+        "records after SIGKILL (exit {rc}):\n{}",
+        tail(&node_log, 30)
+    );
+
+    let node_log2 = d.join("node2.log");
+    let mut node2 = start_node(&base, &node_log2);
+    // no engage request: the torque must give no intervention
+    let mut publ = publisher("pub2", false);
+    assert_eq!(publ.wait_exit(Duration::from_secs(60)), 0, "publisher 2");
+    // not engaged: the driver torque is no intervention
+    std::thread::sleep(Duration::from_millis(300));
+    assert_eq!(
+        read_jsonl(&ilog).len(),
+        1,
+        "the restarted node engaged without a request:\n{}",
+        tail(&node_log2, 30)
+    );
+    let mut publ = publisher("pub3", true);
+    assert_eq!(publ.wait_exit(Duration::from_secs(60)), 0, "publisher 3");
+    node2.terminate();
+    assert_eq!(
+        node2.wait_exit(Duration::from_secs(30)),
+        0,
+        "{}",
+        tail(&node_log2, 30)
+    );
+    let text = std::fs::read_to_string(&ilog).expect("intervention log");
+    assert!(text.ends_with('\n'), "the log ends in a torn line");
+    let recs = read_jsonl(&ilog);
+    assert_eq!(recs.len(), 2, "records after restart:\n{text}");
+    println!(
+        "| process: SIGKILL engaged after an intervention (exit {rc}), restart on the same log | \
+         1 record kept; restarted node stays disengaged without a request (the torque without one gave no record); \
+         a second intervention, SIGTERM: 2 complete JSON lines | pass |"
     );
 }

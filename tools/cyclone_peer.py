@@ -20,7 +20,12 @@ publish: camera frames (sensor_msgs/CompressedImage JPEG, from files or
   With ``--stale-run N`` the last N frames of every ``--stale-every`` block
   are stale (a burst); ``--torque-at S:RAW`` publishes std_msgs/Float64 on
   ``/pacmod_sim/driver_torque`` (the simulated PACMod of
-  ``e2e-steer run --sim-pacmod``) at S seconds.
+  ``e2e-steer run --sim-pacmod``) at S seconds. ``--hostile-at S:KIND:N``
+  (fault matrix, issue 17) replaces the camera frames from S seconds on:
+  ``bad_format`` N frames with format "bmp", ``truncated`` N frames cut to
+  half, ``huge`` one N-MiB message (a JPEG SOI then zeros), and
+  ``malformed_cdr`` adds N samples whose CDR cannot be a CompressedImage
+  (a one-byte struct under the same type name, from a second participant).
 
 subscribe: records /e2e_steer/steering_cmd, /diagnostics and
   /e2e_steer/interventions (plus --topic NAME=TYPE) as JSON lines
@@ -157,14 +162,36 @@ class PoseSource:
         return (self.x0 + d * math.cos(self.yaw0), self.y0 + d * math.sin(self.yaw0), self.yaw0)
 
 
-def parse_events(specs):
+def parse_events(specs, opt="--engage-at", with_token=False):
+    """SECONDS:true|false, or with_token SECONDS:true|false[:TOKEN] -> (t, val[, token])."""
     out = []
     for s in specs or []:
-        at, _, val = s.partition(":")
+        at, _, rest = s.partition(":")
+        val, _, token = rest.partition(":") if with_token else (rest, "", "")
         if val.lower() not in ("true", "false", "1", "0"):
-            raise SystemExit(f"--engage-at {s!r}: expected SECONDS:true|false")
-        out.append((float(at), val.lower() in ("true", "1")))
+            want = "SECONDS:true|false[:TOKEN]" if with_token else "SECONDS:true|false"
+            raise SystemExit(f"{opt} {s!r}: expected {want}")
+        out.append((float(at), val.lower() in ("true", "1"), token))
     return sorted(out)
+
+
+HOSTILE_KINDS = ("bad_format", "truncated", "huge", "malformed_cdr")
+
+
+def parse_hostile(specs):
+    out = []
+    for s in specs or []:
+        parts = s.split(":")
+        if len(parts) != 3 or parts[1] not in HOSTILE_KINDS:
+            raise SystemExit(f"--hostile-at {s!r}: expected SECONDS:{'|'.join(HOSTILE_KINDS)}:N")
+        out.append((float(parts[0]), parts[1], int(parts[2])))
+    return sorted(out)
+
+
+@dataclasses.dataclass
+class NotAnImage(R.IdlStruct, typename="sensor_msgs::msg::dds_::CompressedImage_"):
+    """Same type name as CompressedImage, one byte of CDR: malformed for the node."""
+    b: R.t.uint8 = 0
 
 
 def parse_torque(specs):
@@ -206,24 +233,36 @@ def cmd_publish(a):
     pose_w = None
     if a.pose_topic:
         pose_w = DataWriter(dp, Topic(dp, R.topic_dds_name(a.pose_topic), R.PoseStamped), qos=SENSOR_QOS)
+    engage_qos = Qos(Policy.Reliability.Reliable(duration(milliseconds=100)),
+                     Policy.Durability.Volatile, Policy.History.KeepLast(1))
     events = parse_events(a.engage_at)
     engage_w = None
     if events:
-        engage_w = DataWriter(dp, Topic(dp, R.topic_dds_name(a.engage_topic), R.Bool), qos=Qos(
-            Policy.Reliability.Reliable(duration(milliseconds=100)), Policy.Durability.Volatile,
-            Policy.History.KeepLast(1)))
+        engage_w = DataWriter(dp, Topic(dp, R.topic_dds_name(a.engage_topic), R.Bool), qos=engage_qos)
+    # e2e_steer_msgs/EngageRequest (the node's io.engage_auth: token)
+    requests = parse_events(a.engage_request_at, "--engage-request-at", with_token=True)
+    request_w = None
+    if requests:
+        request_w = DataWriter(dp, Topic(dp, R.topic_dds_name(a.engage_request_topic),
+                                         R.EngageRequest), qos=engage_qos)
     torques = parse_torque(a.torque_at)
     torque_w = None
     if torques:
         torque_w = DataWriter(dp, Topic(dp, R.topic_dds_name(a.torque_topic), R.Float64), qos=Qos(
             Policy.Reliability.Reliable(duration(milliseconds=100)), Policy.Durability.Volatile,
             Policy.History.KeepLast(10)))
+    hostile = parse_hostile(a.hostile_at)
+    bad_w = None
+    if any(k == "malformed_cdr" for _, k, _ in hostile):
+        # a topic has one type per participant: the impostor needs its own
+        dp_bad = DomainParticipant(a.domain)
+        bad_w = DataWriter(dp_bad, Topic(dp_bad, R.topic_dds_name(a.camera_topic), NotAnImage), qos=SENSOR_QOS)
+    hostile_now = None  # (kind, remaining)
     poses = PoseSource([float(v) for v in a.pose_start.split(",")], a.pose_speed, a.pose_csv)
     manifest = open(a.manifest, "w") if a.manifest else None
 
     if a.wait_subscribers > 0:
-        writers = [cam_w] + ([pose_w] if pose_w else []) + ([engage_w] if engage_w else []) \
-            + ([torque_w] if torque_w else [])
+        writers = [cam_w] + [w for w in (pose_w, engage_w, request_w, torque_w) if w]
         if not wait_matched(writers, a.wait_subscribers):
             print(f"cyclone_peer: no subscriber matched within {a.wait_subscribers} s", file=sys.stderr)
             return 3
@@ -243,11 +282,17 @@ def cmd_publish(a):
         if t_s >= a.duration or (a.count and i >= a.count):
             break
         while events and events[0][0] <= t_s:
-            _, val = events.pop(0)
+            _, val, _ = events.pop(0)
             engage_w.write(R.Bool(data=val))
             if manifest:
                 manifest.write(json.dumps({"topic": a.engage_topic, "t_s": t_s, "data": val,
                                            "send_unix_ns": time.time_ns()}) + "\n")
+        while requests and requests[0][0] <= t_s:
+            _, val, token = requests.pop(0)
+            request_w.write(R.EngageRequest(engage=val, token=token, source="cyclone_peer"))
+            if manifest:
+                manifest.write(json.dumps({"topic": a.engage_request_topic, "t_s": t_s, "data": val,
+                                           "token": token, "send_unix_ns": time.time_ns()}) + "\n")
         while torques and torques[0][0] <= t_s:
             _, raw = torques.pop(0)
             torque_w.write(R.Float64(data=raw))
@@ -266,6 +311,32 @@ def cmd_publish(a):
                     "topic": a.pose_topic, "i": i, "stamp_ns": now_ns, "frame_id": a.pose_frame_id,
                     "x": x, "y": y, "yaw": yaw, "qz": q.z, "qw": q.w,
                     "bits": [f64_bits(v) for v in (x, y, 0.0, q.x, q.y, q.z, q.w)]}) + "\n")
+        while hostile and hostile[0][0] <= t_s:
+            _, kind, n = hostile.pop(0)
+            if manifest:
+                manifest.write(json.dumps({"topic": "hostile", "kind": kind, "n": n, "t_s": t_s,
+                                           "send_unix_ns": time.time_ns()}) + "\n")
+            if kind == "malformed_cdr":
+                for j in range(n):
+                    bad_w.write(NotAnImage(b=j & 0xFF))
+            elif kind == "huge":
+                data = b"\xff\xd8" + bytes(n * 1024 * 1024 - 2)
+                cam_w.write(R.CompressedImage(R.Header(R.Time.from_ns(now_ns), a.frame_id), "jpeg", data))
+                i += 1
+                continue
+            else:
+                hostile_now = [kind, n]
+        if hostile_now is not None and hostile_now[1] > 0:
+            k = i % len(frames)
+            if hostile_now[0] == "bad_format":
+                msg = R.CompressedImage(R.Header(R.Time.from_ns(now_ns), a.frame_id), "bmp", frames[k])
+            else:
+                msg = R.CompressedImage(R.Header(R.Time.from_ns(now_ns), a.frame_id), "jpeg",
+                                        frames[k][:len(frames[k]) // 2])
+            cam_w.write(msg)
+            hostile_now[1] -= 1
+            i += 1
+            continue
         camera_on = a.camera_stop_after is None or t_s < a.camera_stop_after
         if camera_on:
             k = i % len(frames)
@@ -293,6 +364,8 @@ def to_jsonable(v, float_repr=False):
     if dataclasses.is_dataclass(v):
         return {f.name: to_jsonable(getattr(v, f.name), float_repr) for f in dataclasses.fields(v)}
     if isinstance(v, (bytes, bytearray)):
+        if len(v) <= 8:  # a CAN payload: the bytes themselves
+            return {"len": len(v), "crc32": zlib.crc32(v), "bytes": list(v)}
         return {"len": len(v), "crc32": zlib.crc32(v)}
     if isinstance(v, list):
         return [to_jsonable(x, float_repr) for x in v]
@@ -377,7 +450,14 @@ def main(argv=None):
     pub.add_argument("--pose-speed", type=float, default=8.0, help="m/s along the straight line")
     pub.add_argument("--pose-csv", help="cycle rows of a CSV with position_x, position_y, yaw")
     pub.add_argument("--engage-topic", default="/e2e_steer/engage")
-    pub.add_argument("--engage-at", action="append", help="SECONDS:true|false (repeatable)")
+    pub.add_argument("--engage-at", action="append",
+                     help="SECONDS:true|false: std_msgs/Bool on --engage-topic (repeatable)")
+    pub.add_argument("--hostile-at", action="append",
+                     help="SECONDS:bad_format|truncated|huge|malformed_cdr:N (repeatable; see above)")
+    pub.add_argument("--engage-request-topic", default="/e2e_steer/engage_request")
+    pub.add_argument("--engage-request-at", action="append",
+                     help="SECONDS:true|false[:TOKEN]: e2e_steer_msgs/EngageRequest on "
+                          "--engage-request-topic (repeatable)")
     pub.add_argument("--stale-every", type=int, default=0, help="every Nth frame gets a stale stamp")
     pub.add_argument("--stale-run", type=int, default=1,
                      help="the last N frames of every --stale-every block are stale (default 1)")

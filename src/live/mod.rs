@@ -33,8 +33,8 @@ use crate::can::{InProcBus, SocketCanBus, SocketCanConfig, TimedFrame};
 use crate::config::Params;
 use crate::model::SteeringModel;
 use crate::msgs::{
-    Bool, CanFrameMsg, CompressedImage, DiagnosticArray, Float64, Image, Intervention, PoseStamped,
-    SteeringCommand,
+    Bool, CanFrameMsg, CompressedImage, DiagnosticArray, EngageRequest, Float64, Image,
+    Intervention, PoseStamped, SteeringCommand,
 };
 use crate::node::control::StageLatency;
 use crate::node::{ControlCore, ControlInput, NodeOutput, Perception};
@@ -70,6 +70,39 @@ pub enum LiveError {
     Log(#[from] InterventionLogError),
     #[error("cannot start the async runtime or a thread: {0}")]
     Runtime(std::io::Error),
+    #[error("parameter `io.engage_token_file`: {0}")]
+    EngageToken(String),
+}
+
+/// The shortest token accepted (`io.engage_token_file`).
+pub const MIN_TOKEN_LEN: usize = 16;
+
+/// Reads the engage token: the file's first line, at least
+/// [`MIN_TOKEN_LEN`] bytes. A file that others may read is a warning.
+pub fn read_engage_token(path: &std::path::Path) -> Result<Vec<u8>, LiveError> {
+    let err = |m: String| LiveError::EngageToken(format!("{}: {m}", path.display()));
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        err(format!(
+            "{e} (write a random token there, e.g. `head -c 24 /dev/urandom | base64 > FILE; chmod 600 FILE`, \
+             or set io.engage_auth: open for a simulation)"
+        ))
+    })?;
+    let token = text.lines().next().unwrap_or("").trim().as_bytes().to_vec();
+    if token.len() < MIN_TOKEN_LEN {
+        return Err(err(format!(
+            "the token must be at least {MIN_TOKEN_LEN} characters on the first line, got {}",
+            token.len()
+        )));
+    }
+    {
+        use std::os::unix::fs::PermissionsExt;
+        if let Ok(m) = std::fs::metadata(path) {
+            if m.permissions().mode() & 0o077 != 0 {
+                tracing::warn!(file = %path.display(), "the engage token file is readable by others (chmod 600)");
+            }
+        }
+    }
+    Ok(token)
 }
 
 /// How to run.
@@ -84,14 +117,70 @@ pub struct RunOptions {
 /// What a run did, printed on exit.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct RunReport {
-    pub frames_in: u64,
-    pub frames_out: u64,
+    /// CAN frames received / sent by the control loop.
+    pub can_frames_in: u64,
+    pub can_frames_out: u64,
+    /// Camera frames: received, used, dropped by reason.
+    pub camera: CameraReport,
     pub commands_published: u64,
     pub interventions: u64,
-    pub camera_rejected: u64,
     pub preprocess: crate::node::control::StageLatency,
     pub inference: crate::node::control::StageLatency,
     pub end_to_end: crate::node::control::StageLatency,
+    /// The control loop's deadlines (periodic frames, watchdogs) and how
+    /// late it woke for them: `control_late_max_ms` above 7 ms is a gap over
+    /// 40 ms between STEERING_CMD frames.
+    pub control_deadlines: u64,
+    pub control_late_max_ms: f64,
+    pub control_late_over_5ms: u64,
+}
+
+/// The camera frames of a run: every message the camera callback got is
+/// either `rejected_format` or went into the slot (`into_slot`); of
+/// those, `used` gave a steering estimate, and the others were dropped for
+/// one reason each (`not_newest`: overwritten or not taken by the rate gate
+/// before the next frame; `stale`: too old; `decode_errors`;
+/// `inference_errors`; `pending`: still in the slot at the end).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct CameraReport {
+    pub received: u64,
+    pub rejected_format: u64,
+    pub into_slot: u64,
+    pub used: u64,
+    pub dropped_not_newest: u64,
+    pub dropped_stale: u64,
+    pub decode_errors: u64,
+    pub inference_errors: u64,
+    pub pending: u64,
+    /// `FrameSeen` inputs the control loop's full channel dropped (the
+    /// frame itself still reached the slot).
+    pub control_inputs_dropped: u64,
+}
+
+impl CameraReport {
+    pub fn new(
+        c: &crate::node::PerceptionCounters,
+        rejected_format: u64,
+        inputs_dropped: u64,
+    ) -> Self {
+        let accounted = c.estimates
+            + c.dropped_not_newest
+            + c.dropped_stale
+            + c.decode_errors
+            + c.inference_errors;
+        Self {
+            received: c.frames_received + rejected_format,
+            rejected_format,
+            into_slot: c.frames_received,
+            used: c.estimates,
+            dropped_not_newest: c.dropped_not_newest,
+            dropped_stale: c.dropped_stale,
+            decode_errors: c.decode_errors,
+            inference_errors: c.inference_errors,
+            pending: c.frames_received.saturating_sub(accounted),
+            control_inputs_dropped: inputs_dropped,
+        }
+    }
 }
 
 /// Runs the live node until stopped: build, start, run, shut down. Returns
@@ -112,6 +201,8 @@ struct LoopIo {
 
 /// What start-up loads and checks before anything runs.
 struct Built {
+    /// The engage token (`io.engage_auth: token`).
+    engage_token: Option<Arc<Vec<u8>>>,
     perception: Perception,
     speed: Option<SpeedCore>,
     log: InterventionLog,
@@ -142,7 +233,20 @@ impl Built {
         } else {
             None
         };
+        let engage_token = match params.io.engage_auth {
+            crate::node::EngageAuth::Token => Some(Arc::new(read_engage_token(
+                std::path::Path::new(&params.io.engage_token_file),
+            )?)),
+            crate::node::EngageAuth::Open => {
+                tracing::warn!(
+                    "io.engage_auth: open: any std_msgs/Bool true on {} engages (simulation only)",
+                    params.io.engage_topic
+                );
+                None
+            }
+        };
         Ok(Self {
+            engage_token,
             perception: Perception::new(pre, model, params.node.max_frame_age_ns()),
             speed,
             log: InterventionLog::open(&params.io.intervention_log)?,
@@ -172,7 +276,7 @@ struct Started {
     shared: Arc<SharedSlot>,
     rejects: Arc<CameraRejects>,
     stop: Arc<AtomicBool>,
-    inference: JoinHandle<()>,
+    inference: JoinHandle<crate::node::PerceptionCounters>,
     outputs: JoinHandle<outputs::OutputReport>,
     tap: Option<JoinHandle<()>>,
     crop: Option<JoinHandle<()>>,
@@ -214,13 +318,24 @@ impl Started {
         };
         let (sim_inputs, sim_task) = sim.unzip();
 
-        let env = RosEnv::from_env()?;
+        let env = match io.dds_discovery {
+            crate::config::DdsDiscovery::Localhost => RosEnv::from_env()?.restricted_to_localhost(),
+            crate::config::DdsDiscovery::Environment => RosEnv::from_env()?,
+        };
         let mut ros = RosNode::new(&env, "/")?;
         let (ctrl_tx, ctrl_rx) = mpsc::channel::<ControlInput>(256);
         let (out_tx, out_rx) = mpsc::channel::<NodeOutput>(256);
         let shared = Arc::new(SharedSlot::default());
         let rejects = Arc::new(CameraRejects::default());
-        subscribe(&mut ros, io, &shared, &ctrl_tx, &rejects, sim_inputs)?;
+        subscribe(
+            &mut ros,
+            io,
+            &shared,
+            &ctrl_tx,
+            &rejects,
+            sim_inputs,
+            built.engage_token.clone(),
+        )?;
         let sinks = outputs::OutputSinks {
             steering: ros
                 .publisher::<SteeringCommand>("/e2e_steer/steering_cmd", qos::command())?,
@@ -314,7 +429,7 @@ impl Started {
     fn shut_down(self, report: ControlLoopReport) -> RunReport {
         self.stop.store(true, Ordering::Relaxed);
         self.shared.fresh.notify_all();
-        let _ = self.inference.join();
+        let perception = self.inference.join().unwrap_or_default();
         if let Some(t) = self.crop {
             let _ = t.join();
         }
@@ -337,14 +452,21 @@ impl Started {
         }
         self.ros.shutdown();
         RunReport {
-            frames_in: report.run.frames_in + report.shutdown.frames_in,
-            frames_out: report.run.frames_out + report.shutdown.frames_out,
+            can_frames_in: report.run.frames_in + report.shutdown.frames_in,
+            can_frames_out: report.run.frames_out + report.shutdown.frames_out,
+            camera: CameraReport::new(
+                &perception,
+                self.rejects.bad_format.load(Ordering::Relaxed),
+                self.rejects.inputs_dropped.load(Ordering::Relaxed),
+            ),
             commands_published: out_report.commands,
             interventions: out_report.interventions,
-            camera_rejected: self.rejects.bad_format.load(Ordering::Relaxed),
             preprocess: pre_l,
             inference: inf_l,
             end_to_end: e2e_l,
+            control_deadlines: report.run.deadlines,
+            control_late_max_ms: report.run.deadline_late_max_ns as f64 * 1e-6,
+            control_late_over_5ms: report.run.deadlines_late_over_5ms,
         }
     }
 }
@@ -368,6 +490,7 @@ fn subscribe(
     ctrl_tx: &mpsc::Sender<ControlInput>,
     rejects: &Arc<CameraRejects>,
     sim: Option<mpsc::Sender<SimInput>>,
+    engage_token: Option<Arc<Vec<u8>>>,
 ) -> Result<(), LiveError> {
     let (slot, tx, rej) = (Arc::clone(shared), ctrl_tx.clone(), Arc::clone(rejects));
     match io.camera_type {
@@ -392,10 +515,35 @@ fn subscribe(
         });
     })?;
     let tx = ctrl_tx.clone();
-    ros.subscribe::<Bool, _>(&io.engage_topic, qos::engage_request(), move |b, _| {
-        tracing::info!(engage = b.data, "engage request received");
+    ros.subscribe::<Bool, _>(&io.engage_topic, qos::engage_request(), move |b, rx| {
+        tracing::info!(
+            engage = b.data,
+            publisher = %rx.publisher_hex(),
+            "engage request received (std_msgs/Bool)"
+        );
         let _ = tx.try_send(ControlInput::Engage(b.data));
     })?;
+    let tx = ctrl_tx.clone();
+    ros.subscribe::<EngageRequest, _>(
+        &io.engage_request_topic,
+        qos::engage_request(),
+        move |r, rx| {
+            let token_valid = engage_token
+                .as_deref()
+                .is_some_and(|t| crate::node::engage::token_matches(t, r.token.as_bytes()));
+            tracing::info!(
+                engage = r.engage,
+                token_valid,
+                source = %r.source,
+                publisher = %rx.publisher_hex(),
+                "engage request received (EngageRequest)"
+            );
+            let _ = tx.try_send(ControlInput::EngageRequest {
+                engage: r.engage,
+                token_valid,
+            });
+        },
+    )?;
     if let Some(tx) = sim {
         ros.subscribe::<Float64, _>("/pacmod_sim/driver_torque", qos::command(), move |t, _| {
             tracing::info!(raw = t.data, "simulated driver torque");
@@ -432,5 +580,81 @@ async fn stop_signal(duration: Option<Duration>) {
             }
         }
         None => sig.await,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::node::PerceptionCounters;
+
+    #[test]
+    fn the_engage_token_file_must_hold_a_long_enough_token() {
+        let dir = tempfile::tempdir().unwrap();
+        let missing = read_engage_token(&dir.path().join("none")).unwrap_err();
+        assert!(
+            missing.to_string().contains("io.engage_token_file"),
+            "{missing}"
+        );
+        assert!(
+            missing.to_string().contains("engage_auth: open"),
+            "{missing}"
+        );
+        let short = dir.path().join("short");
+        std::fs::write(&short, "abc\n").unwrap();
+        let e = read_engage_token(&short).unwrap_err();
+        assert!(e.to_string().contains("at least 16"), "{e}");
+        let good = dir.path().join("good");
+        std::fs::write(&good, "  0123456789abcdefXYZ  \nsecond line\n").unwrap();
+        assert_eq!(
+            read_engage_token(&good).unwrap(),
+            b"0123456789abcdefXYZ".to_vec()
+        );
+    }
+
+    /// Issue 17, defect 2: the exit report counts camera frames (received,
+    /// used, dropped by reason), not only CAN frames.
+    #[test]
+    fn the_run_report_accounts_for_every_camera_frame() {
+        let c = PerceptionCounters {
+            frames_received: 300,
+            dropped_not_newest: 170,
+            dropped_stale: 8,
+            decode_errors: 2,
+            inference_errors: 1,
+            estimates: 118,
+        };
+        let r = CameraReport::new(&c, 5, 0);
+        assert_eq!(r.received, 305);
+        assert_eq!(r.rejected_format, 5);
+        assert_eq!(r.used, 118);
+        assert_eq!(r.pending, 1);
+        assert_eq!(
+            r.used
+                + r.dropped_not_newest
+                + r.dropped_stale
+                + r.decode_errors
+                + r.inference_errors
+                + r.pending
+                + r.rejected_format,
+            r.received
+        );
+        let v = serde_json::to_value(RunReport {
+            can_frames_in: 1,
+            can_frames_out: 2,
+            camera: r,
+            commands_published: 118,
+            interventions: 0,
+            preprocess: Default::default(),
+            inference: Default::default(),
+            end_to_end: Default::default(),
+            control_deadlines: 10,
+            control_late_max_ms: 8.5,
+            control_late_over_5ms: 1,
+        })
+        .unwrap();
+        assert_eq!(v["camera"]["dropped_stale"], 8);
+        assert_eq!(v["control_late_max_ms"], 8.5);
+        assert_eq!(v["can_frames_out"], 2);
     }
 }

@@ -82,7 +82,11 @@ fn kv(key: &str, value: impl ToString) -> KeyValue {
 /// `/diagnostics` from one snapshot (level WARN while not engaged and
 /// ERROR after watchdog trips or CAN errors in the snapshot).
 pub fn diagnostics_msg(d: &Diagnostics) -> DiagnosticArray {
-    let level = if d.can_send_errors > 0 || d.can_bus_errors > 0 || d.watchdog_trips > 0 {
+    let level = if d.can_send_errors > 0
+        || d.can_bus_errors > 0
+        || d.watchdog_trips > 0
+        || d.tx_violations > 0
+    {
         2
     } else if d.state != crate::pacmod::EngagementState::Engaged {
         1
@@ -103,9 +107,41 @@ pub fn diagnostics_msg(d: &Diagnostics) -> DiagnosticArray {
         kv("inference_latency_p50_ms", f(d.inference.p50_us / 1e3)),
         kv("inference_latency_p99_ms", f(d.inference.p99_us / 1e3)),
         kv("preprocess_latency_p50_ms", f(d.preprocess.p50_us / 1e3)),
+        kv("preprocess_latency_p99_ms", f(d.preprocess.p99_us / 1e3)),
         kv("end_to_end_latency_p50_ms", f(d.end_to_end.p50_us / 1e3)),
         kv("end_to_end_latency_p99_ms", f(d.end_to_end.p99_us / 1e3)),
         kv("end_to_end_latency_max_ms", f(d.end_to_end.max_us / 1e3)),
+        // the same over the last `recent_window_s` (60 s): the totals
+        // above count from the start and hide drift and recent trouble
+        kv("latency_window_s", f(d.recent_window_s)),
+        kv(
+            "inference_latency_p50_ms_60s",
+            f(d.inference_recent.p50_us / 1e3),
+        ),
+        kv(
+            "inference_latency_p99_ms_60s",
+            f(d.inference_recent.p99_us / 1e3),
+        ),
+        kv(
+            "preprocess_latency_p50_ms_60s",
+            f(d.preprocess_recent.p50_us / 1e3),
+        ),
+        kv(
+            "preprocess_latency_p99_ms_60s",
+            f(d.preprocess_recent.p99_us / 1e3),
+        ),
+        kv(
+            "end_to_end_latency_p50_ms_60s",
+            f(d.end_to_end_recent.p50_us / 1e3),
+        ),
+        kv(
+            "end_to_end_latency_p99_ms_60s",
+            f(d.end_to_end_recent.p99_us / 1e3),
+        ),
+        kv(
+            "end_to_end_latency_max_ms_60s",
+            f(d.end_to_end_recent.max_us / 1e3),
+        ),
         kv("interventions", d.interventions),
         kv("watchdog_trips", d.watchdog_trips),
         kv("can_send_errors", d.can_send_errors),
@@ -113,6 +149,8 @@ pub fn diagnostics_msg(d: &Diagnostics) -> DiagnosticArray {
         kv("can_rx_frames", d.can_rx_frames),
         kv("can_tx_frames", d.can_tx_frames),
         kv("setpoints_limited", d.setpoints_limited),
+        kv("tx_violations", d.tx_violations),
+        kv("engage_refused", d.engage_refused),
         kv(
             "command_whiteness_deg_s",
             d.command_whiteness_deg_s.map_or("nan".to_string(), f),
@@ -169,6 +207,9 @@ pub fn run(mut rx: mpsc::Receiver<NodeOutput>, mut sinks: OutputSinks) -> Output
             }
             NodeOutput::Pacmod(PacmodEvent::EngageRejected { cause, .. }) => {
                 tracing::warn!(?cause, "engage request rejected");
+            }
+            NodeOutput::EngageRefused { why, via, .. } => {
+                tracing::warn!(?why, ?via, "engage request refused (node::engage)");
             }
             NodeOutput::Disengaged { cause, .. } => {
                 tracing::warn!(?cause, "node disengaged");

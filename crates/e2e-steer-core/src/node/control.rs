@@ -9,6 +9,7 @@
 //! diagnostics snapshot. The live node drives it with `can::driver::drive`;
 //! replay and the HIL harness call the same methods with their own clocks.
 
+use super::engage::{EngageGate, EngageParams, EngageRefused, EngageVia};
 use super::forecast::SetpointForecast;
 use super::params::NodeParams;
 use super::rate::FrameRateGate;
@@ -16,16 +17,18 @@ use super::slot::FrameId;
 use super::watchdog::{Watchdog, WatchdogTrip};
 use crate::can::{BusEvent, CanFrame, Endpoint, SendError, TimedFrame};
 use crate::control::{ControlParams, GateOutcome, LateralControl};
-use crate::metrics::{LatencyHistogram, WindowedWhiteness};
+use crate::metrics::{LatencyHistogram, RecentLatency, WindowedWhiteness};
 use crate::pacmod::{
     DisengageRequest, EngagementState, Message, MessageKind, PacmodController, PacmodEvent,
-    PacmodParams,
+    PacmodParams, TxCheck, TxCheckParams, TxViolation,
 };
 use crate::speed::{SpeedCore, SpeedDisengageCause};
 use crate::time::{MonoTime, RosTime};
 use std::collections::VecDeque;
 
 const DIAG_PERIOD_NS: u64 = 1_000_000_000;
+/// The recent window of the latency figures in `/diagnostics`.
+pub const RECENT_WINDOW_NS: u64 = 60 * DIAG_PERIOD_NS;
 const OUTPUT_CAPACITY: usize = 256;
 
 /// One steering estimate from the perception half, with its time points
@@ -82,8 +85,15 @@ pub enum ControlInput {
         y_m: f64,
         yaw_rad: f64,
     },
-    /// Operator engage (true) / disengage (false) request.
+    /// Operator engage (true) / disengage (false) request without a
+    /// credential (`std_msgs/Bool` on the engage topic).
     Engage(bool),
+    /// An `e2e_steer_msgs/EngageRequest`: engage / disengage, and whether
+    /// its token matched the node's.
+    EngageRequest {
+        engage: bool,
+        token_valid: bool,
+    },
     Shutdown,
 }
 
@@ -96,6 +106,9 @@ pub enum NodeDisengageCause {
     NonFiniteAngle,
     /// The speed core lost the route or the speed report.
     Speed(SpeedDisengageCause),
+    /// The independent transmit check refused a frame (it was replaced by
+    /// the disengage).
+    TxCheck(TxViolation),
 }
 
 /// What one accepted estimate became.
@@ -137,6 +150,10 @@ pub struct Diagnostics {
     pub can_tx_frames: u64,
     pub outputs_dropped: u64,
     pub setpoints_limited: u64,
+    /// Frames the transmit check refused (and replaced by the disengage).
+    pub tx_violations: u64,
+    /// Engage requests the gate refused (no token, too frequent).
+    pub engage_refused: u64,
     pub command_whiteness_deg_s: Option<f64>,
     /// Camera frame received -> pre-processed.
     pub preprocess: StageLatency,
@@ -144,6 +161,12 @@ pub struct Diagnostics {
     pub inference: StageLatency,
     /// Frame received -> STEERING_CMD with the new setpoint handed to the bus.
     pub end_to_end: StageLatency,
+    /// The same three over the recent window only (`recent_window_s`): the
+    /// totals above count from the start and hide drift.
+    pub preprocess_recent: StageLatency,
+    pub inference_recent: StageLatency,
+    pub end_to_end_recent: StageLatency,
+    pub recent_window_s: f64,
 }
 
 /// Outputs for publishing and logging (the diagnostics snapshot is boxed:
@@ -157,6 +180,12 @@ pub enum NodeOutput {
         cause: NodeDisengageCause,
     },
     Diagnostics(Box<Diagnostics>),
+    /// An engage request the gate refused (`node::engage`).
+    EngageRefused {
+        t_ns: u64,
+        why: EngageRefused,
+        via: EngageVia,
+    },
 }
 
 /// Parameters the control half needs.
@@ -165,14 +194,34 @@ pub struct ControlCoreParams {
     pub node: NodeParams,
     pub control: ControlParams,
     pub pacmod: PacmodParams,
+    /// Who may engage (the parameters file: `io.engage_*`).
+    pub engage: EngageParams,
 }
 
-/// Latency histograms, one per stage.
+/// Latency histograms, one per stage (since the start).
 #[derive(Clone, Debug, Default)]
 pub struct LatencyStages {
     pub preprocess: LatencyHistogram,
     pub inference: LatencyHistogram,
     pub end_to_end: LatencyHistogram,
+}
+
+/// The same stages over the recent window.
+#[derive(Clone, Debug)]
+struct RecentStages {
+    preprocess: RecentLatency,
+    inference: RecentLatency,
+    end_to_end: RecentLatency,
+}
+
+impl RecentStages {
+    fn new(now_ns: u64) -> Self {
+        Self {
+            preprocess: RecentLatency::new(RECENT_WINDOW_NS, now_ns),
+            inference: RecentLatency::new(RECENT_WINDOW_NS, now_ns),
+            end_to_end: RecentLatency::new(RECENT_WINDOW_NS, now_ns),
+        }
+    }
 }
 
 /// The control half of the node core.
@@ -187,6 +236,7 @@ pub struct ControlCore {
     outputs: VecDeque<NodeOutput>,
     outputs_dropped: u64,
     latency: LatencyStages,
+    recent: RecentStages,
     pending_latency_recv_ns: Option<MonoTime>,
     whiteness: WindowedWhiteness,
     perception: PerceptionCounters,
@@ -209,6 +259,10 @@ pub struct ControlCore {
     forecast: SetpointForecast,
     /// `ControlInput::Shutdown` was handled.
     shutting_down: bool,
+    /// Every frame that leaves the core passes it (`pacmod::tx_check`).
+    tx_check: TxCheck,
+    tx_violation_logged_ns: Option<u64>,
+    engage_gate: EngageGate,
 }
 
 impl ControlCore {
@@ -217,16 +271,19 @@ impl ControlCore {
     pub fn new(params: &ControlCoreParams, speed: Option<SpeedCore>, now_ns: u64) -> Self {
         let n = &params.node;
         let speed_period_ns = params.pacmod.command_period_ms.max(1) * 1_000_000;
+        let longitudinal = speed.is_some();
         Self {
             pacmod: PacmodController::new(params.pacmod.clone(), now_ns),
             speed,
             speed_period_ns,
             next_speed_tick_ns: now_ns,
             lateral: LateralControl::new(&params.control),
-            watchdog: Watchdog::new(n.camera_timeout_ns(), n.stall_timeout_ns()),
+            watchdog: Watchdog::new(n.camera_timeout_ns(), n.stall_timeout_ns())
+                .with_setpoint_timeout(params.pacmod.setpoint_timeout_ms.saturating_mul(1_000_000)),
             outputs: VecDeque::with_capacity(OUTPUT_CAPACITY),
             outputs_dropped: 0,
             latency: LatencyStages::default(),
+            recent: RecentStages::new(now_ns),
             pending_latency_recv_ns: None,
             // one minute of 30 Hz commands
             whiteness: WindowedWhiteness::new(60 * DIAG_PERIOD_NS, 60 * 31),
@@ -246,6 +303,13 @@ impl ControlCore {
             frame_gate: FrameRateGate::new(n.inference_period_ns()),
             forecast: SetpointForecast::default(),
             shutting_down: false,
+            tx_check: TxCheck::new(TxCheckParams::new(
+                &params.pacmod,
+                params.control.gate.max_angle_rad,
+                longitudinal,
+            )),
+            tx_violation_logged_ns: None,
+            engage_gate: EngageGate::new(params.engage),
         }
     }
 
@@ -257,6 +321,7 @@ impl ControlCore {
         if !self.frame_gate.offer(recv_ns) {
             return;
         }
+        self.watchdog.frame_admitted(recv_ns.ns());
         if let Some((earliest, latest)) = self.forecast.window(recv_ns.ns()) {
             self.pacmod
                 .expect_steering_setpoint(earliest, latest, now_ns);
@@ -272,6 +337,37 @@ impl ControlCore {
     pub fn latency(&self) -> &LatencyStages {
         &self.latency
     }
+    pub fn tx_check(&self) -> &TxCheck {
+        &self.tx_check
+    }
+    pub fn engage_gate(&self) -> &EngageGate {
+        &self.engage_gate
+    }
+
+    /// Plants a bug upstream of the transmit check (its tests only).
+    #[cfg(feature = "fault-injection")]
+    pub fn inject_upstream_fault(&mut self, fault: crate::fault_injection::UpstreamFault) {
+        self.lateral.inject_fault(fault);
+        self.pacmod.inject_fault(fault);
+    }
+
+    /// An engage request: the gate (token, rate), then the controller's own
+    /// conditions (reports, faults, setpoint, the driver's hands).
+    fn on_engage(&mut self, via: EngageVia, now_ns: u64) {
+        if let Err(why) = self.engage_gate.engage(via, now_ns) {
+            tracing::warn!(?why, ?via, "engage request refused");
+            self.push_output(NodeOutput::EngageRefused {
+                t_ns: now_ns,
+                why,
+                via,
+            });
+            return;
+        }
+        // the check's own latch; cleared again at once (sync_state) if the
+        // controller refuses the request
+        self.tx_check.engage_requested();
+        self.pacmod.request_engage(now_ns);
+    }
 
     fn push_output(&mut self, out: NodeOutput) {
         if self.outputs.len() >= OUTPUT_CAPACITY {
@@ -282,7 +378,9 @@ impl ControlCore {
     }
 
     fn disengage(&mut self, cause: NodeDisengageCause, now_ns: u64) {
-        if !self.pacmod.state().is_armed() {
+        // A refused frame is reported whatever the state (ENABLE=1 while
+        // disengaged is exactly what the check is for).
+        if !self.pacmod.state().is_armed() && !matches!(cause, NodeDisengageCause::TxCheck(_)) {
             return;
         }
         let req = match cause {
@@ -292,6 +390,7 @@ impl ControlCore {
                 DisengageRequest::InferenceError
             }
             NodeDisengageCause::Speed(_) => DisengageRequest::SpeedControl,
+            NodeDisengageCause::TxCheck(_) => DisengageRequest::TxCheck,
         };
         tracing::warn!(?cause, "node core disengages");
         self.pacmod.request_disengage(req, now_ns);
@@ -311,6 +410,9 @@ impl ControlCore {
             self.lateral.reset(measured, now_ns);
         } else if !armed && self.was_armed {
             self.watchdog.disarm();
+        }
+        if !armed {
+            self.tx_check.disarmed();
         }
         self.was_armed = armed;
         while let Some(ev) = self.pacmod.poll_event() {
@@ -334,16 +436,18 @@ impl ControlCore {
     }
 
     fn on_estimate(&mut self, e: Estimate, now_ns: u64) {
-        self.watchdog.estimate_seen(now_ns);
+        self.watchdog.estimate_seen(now_ns, e.frame_recv_ns.ns());
         self.forecast
             .observe(now_ns.saturating_sub(e.frame_recv_ns.ns()));
         rec(
             &mut self.latency.preprocess,
+            &mut self.recent.preprocess,
             e.frame_recv_ns,
             e.preprocessed_ns,
         );
         rec(
             &mut self.latency.inference,
+            &mut self.recent.inference,
             e.preprocessed_ns,
             e.inferred_ns,
         );
@@ -418,10 +522,16 @@ impl ControlCore {
             can_tx_frames: self.tx_frames,
             outputs_dropped: self.outputs_dropped,
             setpoints_limited: self.setpoints_limited,
+            tx_violations: self.tx_check.violations(),
+            engage_refused: self.engage_gate.refused(),
             command_whiteness_deg_s: self.whiteness.value(now_ns),
             preprocess: StageLatency::of(&self.latency.preprocess),
             inference: StageLatency::of(&self.latency.inference),
             end_to_end: StageLatency::of(&self.latency.end_to_end),
+            preprocess_recent: StageLatency::of(self.recent.preprocess.window(now_ns)),
+            inference_recent: StageLatency::of(self.recent.inference.window(now_ns)),
+            end_to_end_recent: StageLatency::of(self.recent.end_to_end.window(now_ns)),
+            recent_window_s: RECENT_WINDOW_NS as f64 / 1e9,
         };
         self.frames_seen_at_last_diag = self.frames_seen;
         self.last_diag_ns = now_ns;
@@ -430,9 +540,10 @@ impl ControlCore {
     }
 }
 
-fn rec(h: &mut LatencyHistogram, from: MonoTime, to: MonoTime) {
+fn rec(h: &mut LatencyHistogram, recent: &mut RecentLatency, from: MonoTime, to: MonoTime) {
     if to >= from {
         h.record_ns(to.since(from));
+        recent.record_ns(to.ns(), to.since(from));
     }
 }
 
@@ -458,6 +569,7 @@ impl Endpoint for ControlCore {
         // The node's own watchdogs first, so that a silent camera is reported
         // as such even when a report is what wakes the loop up.
         self.check_watchdog(now_ns);
+        self.tx_check.on_rx(&frame.frame, now_ns);
         let report = self.pacmod.handle_frame(&frame.frame, now_ns);
         if let (Some(speed), Some(Message::VehicleSpeedRpt(r))) = (self.speed.as_mut(), report) {
             speed.on_speed_report(r.speed_m_s, r.valid, now_ns);
@@ -474,6 +586,7 @@ impl Endpoint for ControlCore {
     }
 
     fn handle_input(&mut self, input: ControlInput, now_ns: u64) {
+        self.check_watchdog(now_ns);
         match input {
             ControlInput::Estimate(e) => self.on_estimate(e, now_ns),
             ControlInput::PerceptionFailed { failure, .. } => {
@@ -491,8 +604,13 @@ impl Endpoint for ControlCore {
                     speed.on_pose(x_m, y_m, yaw_rad, now_ns);
                 }
             }
-            ControlInput::Engage(true) => self.pacmod.request_engage(now_ns),
-            ControlInput::Engage(false) => self
+            ControlInput::Engage(true) => self.on_engage(EngageVia::Plain, now_ns),
+            ControlInput::EngageRequest {
+                engage: true,
+                token_valid,
+            } => self.on_engage(EngageVia::Token { valid: token_valid }, now_ns),
+            // anyone may disengage, at any rate
+            ControlInput::Engage(false) | ControlInput::EngageRequest { engage: false, .. } => self
                 .pacmod
                 .request_disengage(DisengageRequest::Operator, now_ns),
             ControlInput::Shutdown => {
@@ -513,12 +631,39 @@ impl Endpoint for ControlCore {
     }
 
     fn poll_transmit(&mut self, now_ns: u64) -> Option<CanFrame> {
+        // The node's watchdogs before the controller's own timeouts (see
+        // `watchdog`): a silent camera is reported as such.
+        self.check_watchdog(now_ns);
         let f = self.pacmod.poll_transmit(now_ns)?;
+        let armed = self.pacmod.state().is_armed();
+        let f = match self.tx_check.check(&f, armed, now_ns) {
+            Ok(()) => f,
+            Err(violation) => {
+                // never sent: the disengage goes out instead, and the node
+                // disengages with the check's own cause (logged at most
+                // once a second: a bug may refuse every frame)
+                let n = self.tx_check.violations();
+                if self
+                    .tx_violation_logged_ns
+                    .is_none_or(|t| now_ns.saturating_sub(t) >= DIAG_PERIOD_NS)
+                {
+                    self.tx_violation_logged_ns = Some(now_ns);
+                    tracing::error!(?violation, refused = ?f, violations = n, "transmit check refused a frame");
+                }
+                let r = self.tx_check.replacement(&f);
+                if let Err(v) = self.tx_check.check(&r, armed, now_ns) {
+                    tracing::error!(?v, "transmit check refused its own replacement");
+                }
+                self.disengage(NodeDisengageCause::TxCheck(violation), now_ns);
+                r
+            }
+        };
         self.tx_frames += 1;
         if f.id == self.pacmod.codec().id(MessageKind::SteeringCmd) {
             if let Some(recv) = self.pending_latency_recv_ns.take() {
                 rec(
                     &mut self.latency.end_to_end,
+                    &mut self.recent.end_to_end,
                     recv,
                     MonoTime::from_ns(now_ns),
                 );
