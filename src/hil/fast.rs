@@ -622,7 +622,10 @@ impl<'p> FastRun<'p> {
                         });
                 }
             }
+            // a refused engage (node::engage: rate limit, token) shows in
+            // the run as the car staying under the driver's control
             NodeOutput::Pacmod(PacmodEvent::EngageRejected { .. })
+            | NodeOutput::EngageRefused { .. }
             | NodeOutput::Disengaged { .. }
             | NodeOutput::Diagnostics(_) => {}
         }
