@@ -53,9 +53,12 @@ fn the_trained_regression_model_drives_the_ci_road_both_ways() {
     for (d, m) in &s.by_direction {
         assert_eq!(m.interventions, 0, "{d}: {m:?}");
         assert_eq!(m.takeovers, 0, "{d}: {m:?}");
-        assert!(m.lateral.max_m < 1.0, "{d}: lateral max {}", m.lateral.max_m);
+        let max_m = m.lateral.max_m.unwrap_or(f64::INFINITY);
+        assert!(max_m < 1.0, "{d}: lateral max {max_m}");
         let auto = m.autonomous_share.unwrap_or(0.0);
-        assert!(auto > 0.9, "{d}: autonomous share {auto}");
+        // each leg is about 25 s, of which the first 2-3 s pass before the
+        // operator's engage is through
+        assert!(auto > 0.8, "{d}: autonomous share {auto}");
     }
 }
 

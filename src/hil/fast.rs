@@ -355,7 +355,13 @@ impl<'p> FastRun<'p> {
                 self.drain_control(t);
             }
             Ev::Engage(on) => {
-                self.control.handle_input(ControlInput::Engage(on), t);
+                // the operator is the authorised one: an EngageRequest with
+                // the node's token (node::engage), whatever `io.engage_auth`
+                let req = ControlInput::EngageRequest {
+                    engage: on,
+                    token_valid: true,
+                };
+                self.control.handle_input(req, t);
                 self.drain_control(t);
             }
             Ev::StepDone { input, frame } => {
