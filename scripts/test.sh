@@ -35,6 +35,12 @@ cargo test --locked
 step "the transmit check catches planted upstream bugs (core, feature fault-injection)"
 cargo test --locked -p e2e-steer-core --features fault-injection --test tx_check_upstream
 
+step "training recordings, smoke scale (tools/train/make_sim_recordings.sh: synth drive -> rosbags -> dataset export)"
+rm -rf "$root/out/ci-sim"
+E2E_STEER="$root/target/debug/e2e-steer" tools/train/make_sim_recordings.sh "$root/out/ci-sim" smoke
+"$E2E_STEER_PYTHON" tools/train/e2e_dataset.py check "$root/out/ci-sim/dataset" > /dev/null
+rm -rf "$root/out/ci-sim"
+
 step "the ROS 2 Humble build compiles (cargo check --no-default-features --features humble)"
 cargo check --locked --no-default-features --features humble
 

@@ -67,6 +67,9 @@ fn the_same_model_with_its_sign_flipped_is_caught() {
     let s = drive(-1.0);
     for (d, m) in &s.by_direction {
         assert!(m.interventions >= 1, "{d}: {m:?}");
-        assert_eq!(m.interventions, m.takeovers, "{d}: the node saw each takeover");
+        assert_eq!(
+            m.interventions, m.takeovers,
+            "{d}: the node saw each takeover"
+        );
     }
 }

@@ -14,6 +14,11 @@ e2e_steer:
       # two threads (no effect without them; docs/performance.md)
       jpeg_threads: 2
     model:
+      # the trained regression model (models/trained/regression.md): the best
+      # of the six in the HIL evaluation (docs/evaluation.md), but trained on
+      # synthetic roads only; for the car, train on the car's own recordings
+      # (tools/train/README.md) or use the paper's export
+      # (launch-configs/reference/mae-s2.yaml)
       path: ../../models/trained/regression.onnx
       formulation: steering
       output: steering
@@ -45,6 +50,17 @@ e2e_steer:
       camera_type: compressed
       pose_topic: /current_pose
       engage_topic: /e2e_steer/engage
+      # who may engage: only an e2e_steer_msgs/EngageRequest with the token of
+      # engage_token_file (one line, >= 16 characters); a Bool true on
+      # engage_topic is refused, a Bool false always disengages. The systemd
+      # unit hands the token over as a credential (LoadCredential= of
+      # /etc/e2e-steer/engage.token, chmod 600 root), hence this path.
+      engage_auth: token
+      engage_request_topic: /e2e_steer/engage_request
+      engage_token_file: /run/credentials/e2e-steer.service/engage.token
+      # DDS stays on this computer (the camera driver runs here too)
+      dds_discovery: localhost
+      engage_min_interval_ms: 1000
       can_interface: can0
       intervention_log: /var/lib/e2e-steer/interventions.jsonl
       publish_can_frames: true
