@@ -191,6 +191,39 @@ SCENARIOS = [("eval-gravel", "held-out gravel road, on-car protocol (safety driv
              ("eval-asphalt", "held-out asphalt road (style never trained on), on-car protocol")]
 
 
+LOOKS = ["eval-gravel", "eval-gravel-look2", "eval-gravel-look3"]
+
+
+def spread_table(d: Path, models: list[str]) -> list[str]:
+    """The held-out gravel road under the on-car protocol in three camera
+    looks (texture, light, shadows, sensor noise seeds): mean and range."""
+    rows = []
+    for m in models:
+        ts = [json.loads(f.read_text())["total"] for f in (d / s / m / "metrics.json" for s in LOOKS) if f.exists()]
+        if len(ts) < 2:
+            continue
+
+        def col(get, fmt):
+            v = [get(t) for t in ts]
+            mean = sum(v) / len(v)
+            return f"{mean:{fmt}} ({min(v):{fmt}}-{max(v):{fmt}})"
+        rows.append(f"| {NAMES.get(m, m)} | {len(ts)} | {col(lambda t: t['interventions'], '.2f')} | "
+                    f"{col(lambda t: 1000 * t['interventions'] / max(t['autonomous_distance_m'], 1e-9), '.2f')} | "
+                    f"{col(lambda t: t['w_cmd_deg_s'], '.1f')} | {col(lambda t: t['w_eff_deg_s'], '.1f')} | "
+                    f"{col(lambda t: t['lateral']['mae_m'] or 0, '.3f')} | {col(lambda t: (t['lateral']['over_share'] or 0) * 100, '.2f')} | "
+                    f"{col(lambda t: 100 * (t['swerve_rate'] or 0), '.0f')} |")
+    if not rows:
+        return []
+    return ["### Spread over camera looks: the held-out gravel road, on-car protocol", "",
+            "`eval-gravel`, `eval-gravel-look2`, `eval-gravel-look3`: the same road and protocol,",
+            "three seeds of the renderer's texture, time of day, shadows and sensor noise.",
+            "Mean (min-max) over the looks; interventions per autonomous km; failure rate",
+            "= share of autonomous samples more than 1 m off the line.", "",
+            "| model | looks | interventions | per km | W_cmd deg/s | W_eff deg/s | lateral MAE m "
+            "| failure rate % | swerve rate % |",
+            "|---|---|---|---|---|---|---|---|---|"] + rows + [""]
+
+
 def hil_tables(d: Path, models: list[str]) -> list[str]:
     out = ["## On-policy: the HIL harness (`e2e-steer hil --fast`)", "",
            "Each model steers the simulated Lexus on the held-out roads, both",
@@ -216,6 +249,7 @@ def hil_tables(d: Path, models: list[str]) -> list[str]:
                        f"{t['w_expert_deg_s']:.1f} | {t['lateral']['mae_m']:.3f} | {t['lateral']['max_m']:.2f} | "
                        f"{100 * t['swerve_rate']:.0f} |")
         out.append("")
+    out += spread_table(d, models)
     out += ["### The paper's Table 1 (real car, 4.3 km track both ways, means over 3 runs)", "",
             "| model | interventions | W_eff deg/s | W_cmd deg/s | VISTA crashes | VISTA W_cmd deg/s |",
             "|---|---|---|---|---|---|"]

@@ -2,7 +2,8 @@
 # On-policy evaluation of the trained models in the HIL harness: each model
 # of models/trained/ on the evaluation scenarios (scenarios/eval-*.yaml: the
 # held-out gravel road under the on-car and the VISTA protocol, the
-# held-out asphalt road), `e2e-steer hil --fast` (deterministic).
+# held-out asphalt road, the gravel road in two more camera looks for the
+# spread), `e2e-steer hil --fast` (deterministic).
 # Usage: tools/train/evaluate_hil.sh OUT [MODELS]   (MODELS comma-separated)
 # Env: E2E_STEER (binary; default target/release, else target/debug), JOBS (2).
 # Then: tools/train/evaluate.py --bags BAGS --hil-out OUT (the tables).
@@ -18,7 +19,7 @@ fi
 jobs=${JOBS:-2}
 runs=()
 for m in ${models//,/ }; do
-  for s in eval-gravel eval-gravel-vista eval-asphalt; do runs+=("$s $m"); done
+  for s in eval-gravel eval-gravel-vista eval-asphalt eval-gravel-look2 eval-gravel-look3; do runs+=("$s $m"); done
 done
 one() {
   set -euo pipefail
