@@ -7,7 +7,7 @@
 #        and docs/evaluation.md (about 1 h 45 min on the 2-core machine)
 #   tools/train/reproduce.sh eval [OUT]   only the evaluation of the shipped
 #        models: the held-out recordings, the HIL runs, docs/evaluation.md
-#        (about 40 min)
+#        (about 45 min)
 #
 # OUT defaults to out/reproduce. The stages are the scripts it calls, each
 # usable alone: make_sim_recordings.sh, train.py, ship_models.py,
