@@ -33,7 +33,9 @@ step "cargo test (unit + integration: onnxruntime, OpenCV, cantools, rosbags)"
 cargo test --locked
 
 step "the transmit check catches planted upstream bugs (core, feature fault-injection)"
-cargo test --locked -p e2e-steer-core --features fault-injection --test tx_check_upstream
+# --workspace keeps the workspace build's feature set for every dependency (with -p
+# e2e-steer-core alone, cargo resolves them anew and rebuilds most of them: 9 min)
+cargo test --locked --workspace --features e2e-steer-core/fault-injection --test tx_check_upstream
 
 step "training recordings, smoke scale (tools/train/make_sim_recordings.sh: synth drive -> rosbags -> dataset export)"
 rm -rf "$root/out/ci-sim"
