@@ -7,6 +7,7 @@ mod params;
 mod run;
 use std::process::ExitCode;
 
+mod bag_spec;
 mod can;
 mod dataset;
 mod hil;

@@ -10,6 +10,7 @@
 //! - `synth drive --out DIR --seed N ...`: a training recording on a HIL
 //!   track (`synth_drive.rs`).
 
+use super::bag_spec::{push_tick, MessageSpec, TopicSpec};
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
 use e2e_steer::replay::engine::{DEFAULT_CAMERA_TOPIC, DEFAULT_CAN_TOPIC, DEFAULT_POSE_TOPIC};
@@ -173,9 +174,7 @@ fn frame(a: &FrameArgs) -> Result<()> {
 }
 
 /// `bag.json`: the demo recording as a spec of `tools/write_bag.py` (a
-/// rosbag2 MCAP with zstd chunks, on the replay's default topics). Log
-/// (receive) times are the header stamps plus a fixed transport delay, so
-/// the same frames give the same bag.
+/// rosbag2 MCAP with zstd chunks, on the replay's default topics).
 #[derive(Serialize)]
 struct BagSpec {
     description: String,
@@ -186,52 +185,6 @@ struct BagSpec {
     topics: [TopicSpec; 3],
     messages: Vec<MessageSpec>,
 }
-
-#[derive(Serialize)]
-struct TopicSpec {
-    name: &'static str,
-    #[serde(rename = "type")]
-    ros_type: &'static str,
-}
-
-#[derive(Serialize)]
-#[serde(untagged)]
-enum MessageSpec {
-    /// sensor_msgs/msg/CompressedImage from a JPEG file (relative to the spec).
-    Image {
-        topic: &'static str,
-        log_ns: u64,
-        stamp_ns: u64,
-        frame_id: &'static str,
-        format: &'static str,
-        file: String,
-    },
-    /// geometry_msgs/msg/PoseStamped; the writer makes the quaternion from yaw.
-    Pose {
-        topic: &'static str,
-        log_ns: u64,
-        stamp_ns: u64,
-        frame_id: &'static str,
-        x: f64,
-        y: f64,
-        yaw: f64,
-    },
-    /// can_msgs/msg/Frame, a recorded PACMod report.
-    Can {
-        topic: &'static str,
-        log_ns: u64,
-        stamp_ns: u64,
-        frame_id: &'static str,
-        id: u32,
-        dlc: u8,
-        data: [u8; 8],
-    },
-}
-
-const CAMERA_DELAY_NS: u64 = 8_000_000;
-const POSE_DELAY_NS: u64 = 2_000_000;
-const CAN_DELAY_NS: u64 = 300_000;
-const CAMERA_FRAME_ID: &str = "interfacea_link2";
 
 fn demo(a: &DemoArgs) -> Result<()> {
     if !(a.seconds > 0.0 && a.seconds <= 600.0) {
@@ -271,38 +224,13 @@ fn demo(a: &DemoArgs) -> Result<()> {
         let file = format!("frames/{i:06}.jpg");
         std::fs::write(a.out.join(&file), &jpeg)
             .with_context(|| format!("writing {}", a.out.join(&file).display()))?;
-        messages.push(MessageSpec::Image {
-            topic: DEFAULT_CAMERA_TOPIC,
-            log_ns: stamp_ns + CAMERA_DELAY_NS,
-            stamp_ns,
-            frame_id: CAMERA_FRAME_ID,
-            format: "jpeg",
-            file,
-        });
+        messages.push(MessageSpec::jpeg(DEFAULT_CAMERA_TOPIC, stamp_ns, file));
     }
     // poses and the recorded PACMod reports every 10 ms
     for k in 0..=duration_ns / 10_000_000 {
         let st = drive.state_at(a.start_ns + k * 10_000_000);
-        messages.push(MessageSpec::Pose {
-            topic: DEFAULT_POSE_TOPIC,
-            log_ns: st.t_ns + POSE_DELAY_NS,
-            stamp_ns: st.t_ns,
-            frame_id: "map",
-            x: st.x_m,
-            y: st.y_m,
-            yaw: st.yaw_rad,
-        });
-        for f in recorded_reports(&st) {
-            messages.push(MessageSpec::Can {
-                topic: DEFAULT_CAN_TOPIC,
-                log_ns: st.t_ns + CAN_DELAY_NS,
-                stamp_ns: st.t_ns,
-                frame_id: "pacmod",
-                id: f.id,
-                dlc: f.len,
-                data: f.data,
-            });
-        }
+        let pose = (st.x_m, st.y_m, st.yaw_rad);
+        push_tick(&mut messages, st.t_ns, pose, recorded_reports(&st));
     }
     let spec = BagSpec {
         description: format!(
@@ -314,18 +242,9 @@ fn demo(a: &DemoArgs) -> Result<()> {
         compression: "zstd",
         order: "log_time",
         topics: [
-            TopicSpec {
-                name: DEFAULT_CAMERA_TOPIC,
-                ros_type: "sensor_msgs/msg/CompressedImage",
-            },
-            TopicSpec {
-                name: DEFAULT_POSE_TOPIC,
-                ros_type: "geometry_msgs/msg/PoseStamped",
-            },
-            TopicSpec {
-                name: DEFAULT_CAN_TOPIC,
-                ros_type: "can_msgs/msg/Frame",
-            },
+            TopicSpec::new(DEFAULT_CAMERA_TOPIC, "sensor_msgs/msg/CompressedImage"),
+            TopicSpec::new(DEFAULT_POSE_TOPIC, "geometry_msgs/msg/PoseStamped"),
+            TopicSpec::new(DEFAULT_CAN_TOPIC, "can_msgs/msg/Frame"),
         ],
         messages,
     };

@@ -11,6 +11,7 @@
 //! itself in `custom_data` (`e2e_steer.dataset`: track, style, direction,
 //! split, cameras), which `e2e-steer dataset export` reads.
 
+use super::bag_spec::{push_tick, MessageSpec, TopicSpec};
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use e2e_steer::dataset::{CameraStream, RecordingInfo, INFO_KEY};
@@ -90,10 +91,6 @@ pub struct DriveArgs {
     start_ns: u64,
 }
 
-const CAMERA_DELAY_NS: u64 = 8_000_000;
-const POSE_DELAY_NS: u64 = 2_000_000;
-const CAN_DELAY_NS: u64 = 300_000;
-
 #[derive(Serialize)]
 struct Spec {
     description: String,
@@ -102,50 +99,7 @@ struct Spec {
     order: &'static str,
     custom_data: BTreeMap<&'static str, String>,
     topics: Vec<TopicSpec>,
-    messages: Vec<Msg>,
-}
-
-#[derive(Serialize)]
-struct TopicSpec {
-    name: String,
-    #[serde(rename = "type")]
-    ros_type: &'static str,
-}
-
-#[derive(Serialize)]
-#[serde(untagged)]
-enum Msg {
-    Image {
-        topic: String,
-        log_ns: u64,
-        stamp_ns: u64,
-        frame_id: &'static str,
-        format: &'static str,
-        file: String,
-    },
-    Float64 {
-        topic: String,
-        log_ns: u64,
-        data: f64,
-    },
-    Pose {
-        topic: &'static str,
-        log_ns: u64,
-        stamp_ns: u64,
-        frame_id: &'static str,
-        x: f64,
-        y: f64,
-        yaw: f64,
-    },
-    Can {
-        topic: &'static str,
-        log_ns: u64,
-        stamp_ns: u64,
-        frame_id: &'static str,
-        id: u32,
-        dlc: u8,
-        data: [u8; 8],
-    },
+    messages: Vec<MessageSpec>,
 }
 
 /// A camera of the recording: name, topic, label topic, displacement.
@@ -298,16 +252,9 @@ fn write_recording(
                 let file = format!("frames/{}/{i:06}.jpg", c.name);
                 std::fs::write(root.join(&file), jpeg)
                     .with_context(|| format!("writing {}", root.join(&file).display()))?;
-                messages.push(Msg::Image {
-                    topic: c.topic.clone(),
-                    log_ns: stamp_ns + CAMERA_DELAY_NS,
-                    stamp_ns,
-                    frame_id: "interfacea_link2",
-                    format: "jpeg",
-                    file,
-                });
+                messages.push(MessageSpec::jpeg(&c.topic, stamp_ns, file));
                 if let (Some(t), Some(l)) = (&c.label_topic, label) {
-                    messages.push(Msg::Float64 {
+                    messages.push(MessageSpec::Float64 {
                         topic: t.clone(),
                         log_ns: stamp_ns,
                         data: l,
@@ -315,26 +262,13 @@ fn write_recording(
                 }
             }
         }
-        messages.push(Msg::Pose {
-            topic: DEFAULT_POSE_TOPIC,
-            log_ns: stamp_ns + POSE_DELAY_NS,
+        let pose = (tick.pose.x_m, tick.pose.y_m, tick.pose.yaw_rad);
+        push_tick(
+            &mut messages,
             stamp_ns,
-            frame_id: "map",
-            x: tick.pose.x_m,
-            y: tick.pose.y_m,
-            yaw: tick.pose.yaw_rad,
-        });
-        for f in reports(tick.wheel_rad, tick.speed_m_s) {
-            messages.push(Msg::Can {
-                topic: DEFAULT_CAN_TOPIC,
-                log_ns: stamp_ns + CAN_DELAY_NS,
-                stamp_ns,
-                frame_id: "pacmod",
-                id: f.id,
-                dlc: f.len,
-                data: f.data,
-            });
-        }
+            pose,
+            reports(tick.wheel_rad, tick.speed_m_s),
+        );
         match drive.step() {
             Some(t) => tick = *t,
             None => break,
@@ -357,25 +291,16 @@ fn write_recording(
     };
     let mut topics = Vec::new();
     for c in &cams {
-        topics.push(TopicSpec {
-            name: c.topic.clone(),
-            ros_type: "sensor_msgs/msg/CompressedImage",
-        });
+        topics.push(TopicSpec::new(&c.topic, "sensor_msgs/msg/CompressedImage"));
         if let Some(t) = &c.label_topic {
-            topics.push(TopicSpec {
-                name: t.clone(),
-                ros_type: "std_msgs/msg/Float64",
-            });
+            topics.push(TopicSpec::new(t, "std_msgs/msg/Float64"));
         }
     }
-    topics.push(TopicSpec {
-        name: DEFAULT_POSE_TOPIC.into(),
-        ros_type: "geometry_msgs/msg/PoseStamped",
-    });
-    topics.push(TopicSpec {
-        name: DEFAULT_CAN_TOPIC.into(),
-        ros_type: "can_msgs/msg/Frame",
-    });
+    topics.push(TopicSpec::new(
+        DEFAULT_POSE_TOPIC,
+        "geometry_msgs/msg/PoseStamped",
+    ));
+    topics.push(TopicSpec::new(DEFAULT_CAN_TOPIC, "can_msgs/msg/Frame"));
     let spec = Spec {
         description: format!(
             "e2e-steer synthetic training drive (procedural HIL track, not a camera recording): \
