@@ -10,7 +10,7 @@
 //! node's load-time rewrites (tract's optimiser alone: the "before" of
 //! `docs/performance.md`); `--before-after` times both plans in the same
 //! interleaved blocks. Without files: every
-//! `models/*.onnx`, plus the six reference exports when
+//! `models/contract/*.onnx`, plus the six reference exports when
 //! `E2E_STEER_REFERENCE_MODELS` names the folder that holds them
 //! (`models/README.md`). `PROFILE_ITERS` (default 200) runs per block,
 //! `PROFILE_BLOCKS` (default 3) blocks per runtime. The input is the
@@ -185,7 +185,7 @@ fn main() {
         .map(PathBuf::from)
         .collect();
     if files.is_empty() {
-        let mut bundled: Vec<PathBuf> = std::fs::read_dir(root.join("models"))
+        let mut bundled: Vec<PathBuf> = std::fs::read_dir(root.join("models/contract"))
             .expect("models")
             .filter_map(|e| e.ok().map(|e| e.path()))
             .filter(|p| p.extension().is_some_and(|x| x == "onnx"))

@@ -5,6 +5,6 @@ e2e_steer:
     preprocess:
       jpeg_decoder: turbojpeg_crop
     model:
-      path: ../models/classification_logits.onnx
+      path: ../models/contract/classification_logits.onnx
       formulation: classification
       output: logits

@@ -5,6 +5,6 @@ e2e_steer:
     preprocess:
       jpeg_decoder: turbojpeg_crop
     model:
-      path: ../models/ebm_concat.onnx
+      path: ../models/contract/ebm_concat.onnx
       formulation: steering
       output: steering

@@ -5,6 +5,6 @@ e2e_steer:
     preprocess:
       jpeg_decoder: turbojpeg_crop
     model:
-      path: ../models/ebm.onnx
+      path: ../models/contract/ebm.onnx
       formulation: steering
       output: steering

@@ -5,6 +5,6 @@ e2e_steer:
     preprocess:
       jpeg_decoder: turbojpeg_crop
     model:
-      path: ../models/mdn.onnx
+      path: ../models/contract/mdn.onnx
       formulation: steering
 

@@ -6,6 +6,6 @@ e2e_steer:
     preprocess:
       jpeg_decoder: turbojpeg_crop
     model:
-      path: ../models/refform_classifier.onnx
+      path: ../models/contract/refform_classifier.onnx
       formulation: steering
       output: '81'

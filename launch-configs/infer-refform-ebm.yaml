@@ -8,7 +8,7 @@ e2e_steer:
     preprocess:
       jpeg_decoder: turbojpeg_crop
     model:
-      path: ../models/refform_ebm.onnx
+      path: ../models/contract/refform_ebm.onnx
       formulation: steering
       output: 0
       energies_output: 1

@@ -6,6 +6,6 @@ e2e_steer:
     preprocess:
       jpeg_decoder: turbojpeg_crop
     model:
-      path: ../models/refform_mae.onnx
+      path: ../models/contract/refform_mae.onnx
       formulation: steering
       output: '78'

@@ -6,6 +6,6 @@ e2e_steer:
     preprocess:
       jpeg_decoder: turbojpeg_crop
     model:
-      path: ../models/refform_mdn.onnx
+      path: ../models/contract/refform_mdn.onnx
       formulation: steering
       output: '105'

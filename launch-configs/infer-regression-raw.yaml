@@ -5,6 +5,6 @@ e2e_steer:
     preprocess:
       jpeg_decoder: turbojpeg_crop
     model:
-      path: ../models/regression_raw.onnx
+      path: ../models/contract/regression_raw.onnx
       formulation: regression
 

@@ -7,7 +7,7 @@ e2e_steer:
     preprocess:
       jpeg_threads: 2  # as on the car (lexus.yaml)
     model:
-      path: ../models/ebm.onnx
+      path: ../models/contract/ebm.onnx
       formulation: steering
       output: steering
     node:

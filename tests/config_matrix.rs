@@ -29,7 +29,12 @@ fn defaults() -> Value {
     // the defaults leave the model unnamed; name one so that the rest
     // validates (the file is not opened by Params::from_file)
     let p = &mut doc["e2e_steer"]["ros__parameters"];
-    p["model"]["path"] = Value::String(repo().join("models/ebm.onnx").display().to_string());
+    p["model"]["path"] = Value::String(
+        repo()
+            .join("models/contract/ebm.onnx")
+            .display()
+            .to_string(),
+    );
     p["model"]["output"] = Value::String("steering".into());
     doc
 }

@@ -26,7 +26,7 @@ fn inputs() -> Vec<f32> {
 }
 
 fn model_files() -> Vec<PathBuf> {
-    let mut v: Vec<PathBuf> = std::fs::read_dir(root().join("models"))
+    let mut v: Vec<PathBuf> = std::fs::read_dir(root().join("models/contract"))
         .unwrap()
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|x| x == "onnx"))
@@ -246,7 +246,7 @@ fn graph_decoding_equals_raw_head_plus_node_decoding() {
 #[test]
 fn bad_model_files_and_contracts_are_typed_errors() {
     let dir = tempfile::tempdir().unwrap();
-    let model = |name: &str| root().join("models").join(name);
+    let model = |name: &str| root().join("models/contract").join(name);
     let base = |path: PathBuf, f: Formulation| ModelParams {
         path,
         formulation: f,

@@ -2,7 +2,7 @@
 """Time the reference Python pipeline: the baseline the Rust node is compared to.
 
 Usage:
-  tools/bench_python_pipeline.py --threads 1 --models models/*.onnx \
+  tools/bench_python_pipeline.py --threads 1 --models models/contract/*.onnx \
       --frames tests/data/frames/*.jpg --iters 200 [--warmup 20]
 
 Per iteration (frames cycled, JPEG bytes preloaded in memory, as they arrive

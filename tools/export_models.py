@@ -14,9 +14,9 @@ form of the paper authors' exports (UT-ADL/vista-evaluation), node for node,
 with these seeded weights (models/README.md, "The reference exports").
 
 Usage:
-    tools/export_models.py [--out models]      # write the 13 .onnx files + verify
+    tools/export_models.py [--out models/contract]      # write the 13 .onnx files + verify
     tools/export_models.py --check             # regenerate into a temp dir and
-                                               # compare bytes with models/ (exit 1
+                                               # compare bytes with models/contract/ (exit 1
                                                # on any difference)
 
 Reproducible: fixed seeds, numpy's PCG64 generator (platform independent),
@@ -704,7 +704,7 @@ def verify_refform(out_dir: str, params: dict, tests: dict, s: dict) -> dict:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--out", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "models"))
+    ap.add_argument("--out", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "models", "contract"))
     ap.add_argument("--check", action="store_true", help="regenerate into a temp dir and compare with --out")
     ap.add_argument("--no-verify", action="store_true")
     args = ap.parse_args()

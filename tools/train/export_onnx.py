@@ -206,7 +206,7 @@ def export(model: str, net: nn.Module, path: str, meta: dict, doc: str, ebm_form
     os.remove(tmp)
     if ebm_form != "reference":
         fold_constants(m)
-    m.ir_version = 4  # as the reference exports and models/*.onnx (IR 4 is ONNX 1.4, opset 9)
+    m.ir_version = 4  # as the reference exports and models/contract/*.onnx (IR 4 is ONNX 1.4, opset 9)
     m.doc_string = doc
     m.producer_name = "e2e-steer tools/train"
     del m.metadata_props[:]

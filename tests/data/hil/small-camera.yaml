@@ -14,7 +14,7 @@ e2e_steer:
       crop_right: 810
       jpeg_decoder: turbojpeg_crop
     model:
-      path: ../../../models/regression.onnx
+      path: ../../../models/contract/regression.onnx
       formulation: steering
       output: steering
     node:

@@ -6,6 +6,6 @@ e2e_steer:
     preprocess:
       jpeg_decoder: turbojpeg_crop
     model:
-      path: ../../../models/mdn_raw.onnx
+      path: ../../../models/contract/mdn_raw.onnx
       formulation: mdn
       mdn_components: 5

@@ -183,12 +183,12 @@ mod tests {
         let file = dir.path().join("p.yaml");
         std::fs::write(
             &file,
-            "e2e_steer:\n  ros__parameters:\n    model:\n      path: ../models/ebm.onnx\n      formulation: steering\n    preprocess:\n      jpeg_decoder: turbojpeg\n",
+            "e2e_steer:\n  ros__parameters:\n    model:\n      path: ../models/contract/ebm.onnx\n      formulation: steering\n    preprocess:\n      jpeg_decoder: turbojpeg\n",
         )
         .unwrap();
         let p = Params::from_file(&file).unwrap();
         assert_eq!(p.model.formulation, Formulation::Steering);
-        assert_eq!(p.model.path, dir.path().join("../models/ebm.onnx"));
+        assert_eq!(p.model.path, dir.path().join("../models/contract/ebm.onnx"));
         assert_eq!(p.preprocess.crop_top, 520);
         assert_eq!(p.model.grid_n, 512);
     }

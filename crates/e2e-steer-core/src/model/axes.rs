@@ -158,7 +158,7 @@ mod tests {
     use tract_onnx::pb;
 
     fn models(name: &str) -> std::path::PathBuf {
-        crate::repo_root().join("models").join(name)
+        crate::repo_root().join("models/contract").join(name)
     }
 
     /// The reference MDN's last node: tract-onnx alone refuses it, the

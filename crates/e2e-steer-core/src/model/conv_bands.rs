@@ -322,7 +322,7 @@ mod tests {
     use tract_onnx::prelude::*;
 
     fn models(name: &str) -> std::path::PathBuf {
-        crate::repo_root().join("models").join(name)
+        crate::repo_root().join("models/contract").join(name)
     }
 
     fn proto(name: &str) -> pb::ModelProto {

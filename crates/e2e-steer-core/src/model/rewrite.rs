@@ -331,7 +331,7 @@ mod tests {
     use tract_onnx::prelude::*;
 
     fn proto(name: &str) -> pb::ModelProto {
-        let path = crate::repo_root().join("models").join(name);
+        let path = crate::repo_root().join("models/contract").join(name);
         onnx().proto_model_for_path(path).unwrap()
     }
 
