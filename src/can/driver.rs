@@ -408,14 +408,20 @@ mod pacmod_endpoints {
         let mut sim = PacmodSim::new(SimParams::default(), now);
         let (in_tx, in_rx) = mpsc::channel(16);
         let (ev_tx, mut ev_rx) = mpsc::channel(64);
+        // 15 x 30 ms of inputs inside the loops' 600 ms; on a loaded machine
+        // the sleeps run long and the loops may end first (a closed channel
+        // ends the script, the assertions below still need the engage)
         let script = async move {
-            for i in 0..20 {
-                in_tx
+            for i in 0..15 {
+                if in_tx
                     .send(ControllerInput::Steering { angle_rad: 0.1 })
                     .await
-                    .unwrap();
-                if i == 3 {
-                    in_tx.send(ControllerInput::Engage).await.unwrap();
+                    .is_err()
+                {
+                    break;
+                }
+                if i == 3 && in_tx.send(ControllerInput::Engage).await.is_err() {
+                    break;
                 }
                 tokio::time::sleep(Duration::from_millis(30)).await;
             }
