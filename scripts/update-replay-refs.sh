@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Regenerates the replay regression references of the demo recording
 # (openpilot "process replay" style): tests/data/demo/expected/frames.csv
-# and metrics.json, which `cargo test --test replay_engine` compares byte for
-# byte. Run it only when a change of the replay output is intended (a new
+# and metrics.json, which `cargo test --test replay_engine` compares field by
+# field (floats to their last printed digit: tract's kernels differ by CPU;
+# everything else exactly). Run it only when a change of the replay output is intended (a new
 # model, a pre-processing or control change, a new demo bag), look at the
 # diff it prints, and commit the new references with the change.
 #

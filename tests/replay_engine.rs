@@ -493,32 +493,100 @@ fn two_replays_of_the_demo_are_byte_identical() {
     }
 }
 
+/// Numbers agree when within `abs + rel * |want|`: tract picks its matrix
+/// kernels by CPU (AVX-512 or AVX2 FMA tiles), so the model's float sums
+/// differ across machines in the last bits and the 6-decimal CSV in its
+/// last digit. Everything that is not a number must match exactly. (Two
+/// replays on one machine are byte-identical: the test above.)
+fn numbers_agree(got: f64, want: f64, abs: f64, rel: f64) -> bool {
+    (got - want).abs() <= abs + rel * want.abs()
+}
+
+fn csv_field_agrees(got: &str, want: &str) -> bool {
+    match (got.parse::<f64>(), want.parse::<f64>()) {
+        // integers (stamps, sequence numbers, flags) exactly
+        _ if !got.contains('.') || !want.contains('.') => got == want,
+        (Ok(g), Ok(w)) => numbers_agree(g, w, 2e-6, 1e-6),
+        _ => got == want,
+    }
+}
+
+fn json_agrees(got: &Value, want: &Value) -> bool {
+    match (got, want) {
+        (Value::Number(g), Value::Number(w)) => match (g.as_f64(), w.as_f64()) {
+            (Some(g), Some(w)) => numbers_agree(g, w, 1e-6, 1e-5),
+            _ => g == w,
+        },
+        (Value::Array(g), Value::Array(w)) => {
+            g.len() == w.len() && g.iter().zip(w).all(|(a, b)| json_agrees(a, b))
+        }
+        (Value::Object(g), Value::Object(w)) => {
+            g.len() == w.len()
+                && g.iter()
+                    .all(|(k, a)| w.get(k).is_some_and(|b| json_agrees(a, b)))
+        }
+        _ => got == want,
+    }
+}
+
+#[test]
+fn the_reference_comparison_tolerates_only_last_digit_float_differences() {
+    assert!(csv_field_agrees("0.473442", "0.473441"));
+    assert!(!csv_field_agrees("0.473452", "0.473441"));
+    assert!(!csv_field_agrees(
+        "1700000000166666667",
+        "1700000000166666666"
+    ));
+    assert!(!csv_field_agrees("1", "0"));
+    assert!(!csv_field_agrees("", "0.1"));
+    assert!(json_agrees(
+        &json!({"a": [1.0, 2.000001]}),
+        &json!({"a": [1.0, 2.0]})
+    ));
+    assert!(!json_agrees(
+        &json!({"a": [1.0, 2.1]}),
+        &json!({"a": [1.0, 2.0]})
+    ));
+    assert!(!json_agrees(&json!({"a": 1, "b": 2}), &json!({"a": 1})));
+    assert!(!json_agrees(&json!({"a": "x"}), &json!({"a": "y"})));
+}
+
 #[test]
 fn demo_matches_the_committed_references() {
     let got = demo_files("regression", ReplaySlice::default());
     let refs = root().join("tests/data/demo/expected");
+    let hint = "If the change is intended, run scripts/update-replay-refs.sh and commit the new references.";
     for (name, bytes) in got
         .iter()
         .filter(|(n, _)| n == "frames.csv" || n == "metrics.json")
     {
         let want = std::fs::read(refs.join(name))
             .unwrap_or_else(|e| panic!("{}: {e}", refs.join(name).display()));
-        if *bytes != want {
-            let (g, w) = (
-                String::from_utf8_lossy(bytes),
-                String::from_utf8_lossy(&want),
+        let (g, w) = (
+            String::from_utf8_lossy(bytes),
+            String::from_utf8_lossy(&want),
+        );
+        if name == "metrics.json" {
+            let (gv, wv): (Value, Value) = (
+                serde_json::from_str(&g).expect("metrics.json"),
+                serde_json::from_str(&w).expect("expected metrics.json"),
             );
-            let line = g
-                .lines()
-                .zip(w.lines())
-                .position(|(a, b)| a != b)
-                .unwrap_or(g.lines().count().min(w.lines().count()));
-            panic!(
-                "{name} differs from tests/data/demo/expected/{name} at line {}:\n  got:      {}\n  expected: {}\n\
-                 If the change is intended, run scripts/update-replay-refs.sh and commit the new references.",
-                line + 1,
-                g.lines().nth(line).unwrap_or("<end>"),
-                w.lines().nth(line).unwrap_or("<end>"),
+            assert!(
+                json_agrees(&gv, &wv),
+                "metrics.json differs from tests/data/demo/expected/metrics.json beyond float noise:\n  got:      {g}\n  expected: {w}\n{hint}"
+            );
+            continue;
+        }
+        let (gl, wl): (Vec<&str>, Vec<&str>) = (g.lines().collect(), w.lines().collect());
+        assert_eq!(gl.len(), wl.len(), "{name}: line count differs. {hint}");
+        for (i, (a, b)) in gl.iter().zip(&wl).enumerate() {
+            let (fa, fb): (Vec<&str>, Vec<&str>) = (a.split(',').collect(), b.split(',').collect());
+            let ok =
+                fa.len() == fb.len() && fa.iter().zip(&fb).all(|(x, y)| csv_field_agrees(x, y));
+            assert!(
+                ok,
+                "{name} differs from tests/data/demo/expected/{name} at line {} beyond float noise:\n  got:      {a}\n  expected: {b}\n{hint}",
+                i + 1
             );
         }
     }
