@@ -749,7 +749,8 @@ fn live_node_steers_on_frames_drops_stale_disengages_on_camera_stop_and_logs_one
             + i64_of(&cam["decode_errors"])
             + i64_of(&cam["inference_errors"])
             + i64_of(&cam["pending"])
-            + i64_of(&cam["rejected_format"]),
+            + i64_of(&cam["rejected_format"])
+            + i64_of(&cam["rejected_oversize"]),
         "the run report's camera frames add up: {cam}"
     );
     assert!(

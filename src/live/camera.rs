@@ -18,11 +18,31 @@ pub struct SharedSlot {
     pub fresh: Condvar,
 }
 
-/// Counted rejections of camera messages the slot never saw.
-#[derive(Debug, Default)]
+/// Counted rejections of camera messages the slot never saw, and the size
+/// limit (`node.max_camera_message_mib`).
+#[derive(Debug)]
 pub struct CameraRejects {
     pub bad_format: AtomicU64,
+    pub oversize: AtomicU64,
     pub inputs_dropped: AtomicU64,
+    pub max_bytes: usize,
+}
+
+impl CameraRejects {
+    pub fn with_limit(max_bytes: usize) -> Self {
+        Self {
+            bad_format: AtomicU64::new(0),
+            oversize: AtomicU64::new(0),
+            inputs_dropped: AtomicU64::new(0),
+            max_bytes,
+        }
+    }
+}
+
+impl Default for CameraRejects {
+    fn default() -> Self {
+        Self::with_limit(crate::node::NodeParams::default().max_camera_message_bytes())
+    }
 }
 
 fn stamp_age_ns(stamp: RosTime, info: &RxInfo) -> u64 {
@@ -44,6 +64,20 @@ fn store(
     tx: &mpsc::Sender<ControlInput>,
     rejects: &CameraRejects,
 ) {
+    if data.len() > rejects.max_bytes {
+        // before the copy: the slot's buffers keep the size of the largest
+        // frame they held
+        let n = rejects.oversize.fetch_add(1, Ordering::Relaxed);
+        if n % 100 == 0 {
+            tracing::warn!(
+                bytes = data.len(),
+                limit = rejects.max_bytes,
+                rejected = n + 1,
+                "camera message rejected: larger than node.max_camera_message_mib"
+            );
+        }
+        return;
+    }
     let recv_ns = MonoTime::from_ns(monotonic_ns());
     let stamp_ns = header.stamp.to_ros();
     let frame_id = FrameId::new(&header.frame_id);
@@ -121,5 +155,57 @@ pub fn on_raw(
             encoding,
         };
         store(&shared, &msg.header, &info, kind, &msg.data, &tx, &rejects);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn msg(bytes: usize) -> CompressedImage {
+        CompressedImage {
+            format: "jpeg".into(),
+            data: vec![0xAB; bytes],
+            ..CompressedImage::default()
+        }
+    }
+
+    fn info() -> RxInfo {
+        RxInfo {
+            recv_unix_ns: 1_765_000_000_000_000_000,
+            source_unix_ns: None,
+            sequence: 1,
+            publisher: [0; 24],
+        }
+    }
+
+    /// A message over `node.max_camera_message_mib` is counted and never
+    /// reaches the slot (nor the control loop); one at the limit does.
+    #[test]
+    fn camera_messages_over_the_size_limit_are_rejected_before_the_copy() {
+        let shared = Arc::new(SharedSlot::default());
+        let rejects = Arc::new(CameraRejects::with_limit(1000));
+        let (tx, mut rx) = mpsc::channel(8);
+        let mut cb = on_compressed(Arc::clone(&shared), tx, Arc::clone(&rejects));
+        cb(msg(1001), info());
+        assert_eq!(rejects.oversize.load(Ordering::Relaxed), 1);
+        assert_eq!(shared.slot.lock().map(|s| s.stats().received).ok(), Some(0));
+        assert!(
+            rx.try_recv().is_err(),
+            "no FrameSeen for a rejected message"
+        );
+        cb(msg(1000), info());
+        assert_eq!(rejects.oversize.load(Ordering::Relaxed), 1);
+        assert_eq!(shared.slot.lock().map(|s| s.stats().received).ok(), Some(1));
+        assert!(matches!(rx.try_recv(), Ok(ControlInput::FrameSeen { .. })));
+        assert_eq!(rejects.bad_format.load(Ordering::Relaxed), 0);
+    }
+
+    #[test]
+    fn the_default_limit_is_the_parameter_default_and_fits_a_raw_frame() {
+        let d = CameraRejects::default().max_bytes;
+        assert_eq!(d, 16 * 1024 * 1024);
+        // a raw 1920x1208 bgra8 frame of the car's camera fits
+        assert!(d > 1920 * 1208 * 4);
     }
 }

@@ -145,6 +145,8 @@ pub struct RunReport {
 pub struct CameraReport {
     pub received: u64,
     pub rejected_format: u64,
+    /// Larger than `node.max_camera_message_mib`.
+    pub rejected_oversize: u64,
     pub into_slot: u64,
     pub used: u64,
     pub dropped_not_newest: u64,
@@ -161,6 +163,7 @@ impl CameraReport {
     pub fn new(
         c: &crate::node::PerceptionCounters,
         rejected_format: u64,
+        rejected_oversize: u64,
         inputs_dropped: u64,
     ) -> Self {
         let accounted = c.estimates
@@ -169,8 +172,9 @@ impl CameraReport {
             + c.decode_errors
             + c.inference_errors;
         Self {
-            received: c.frames_received + rejected_format,
+            received: c.frames_received + rejected_format + rejected_oversize,
             rejected_format,
+            rejected_oversize,
             into_slot: c.frames_received,
             used: c.estimates,
             dropped_not_newest: c.dropped_not_newest,
@@ -326,7 +330,9 @@ impl Started {
         let (ctrl_tx, ctrl_rx) = mpsc::channel::<ControlInput>(256);
         let (out_tx, out_rx) = mpsc::channel::<NodeOutput>(256);
         let shared = Arc::new(SharedSlot::default());
-        let rejects = Arc::new(CameraRejects::default());
+        let rejects = Arc::new(CameraRejects::with_limit(
+            params.node.max_camera_message_bytes(),
+        ));
         subscribe(
             &mut ros,
             io,
@@ -457,6 +463,7 @@ impl Started {
             camera: CameraReport::new(
                 &perception,
                 self.rejects.bad_format.load(Ordering::Relaxed),
+                self.rejects.oversize.load(Ordering::Relaxed),
                 self.rejects.inputs_dropped.load(Ordering::Relaxed),
             ),
             commands_published: out_report.commands,
@@ -624,9 +631,10 @@ mod tests {
             inference_errors: 1,
             estimates: 118,
         };
-        let r = CameraReport::new(&c, 5, 0);
-        assert_eq!(r.received, 305);
+        let r = CameraReport::new(&c, 5, 2, 0);
+        assert_eq!(r.received, 307);
         assert_eq!(r.rejected_format, 5);
+        assert_eq!(r.rejected_oversize, 2);
         assert_eq!(r.used, 118);
         assert_eq!(r.pending, 1);
         assert_eq!(
@@ -636,7 +644,8 @@ mod tests {
                 + r.decode_errors
                 + r.inference_errors
                 + r.pending
-                + r.rejected_format,
+                + r.rejected_format
+                + r.rejected_oversize,
             r.received
         );
         let v = serde_json::to_value(RunReport {

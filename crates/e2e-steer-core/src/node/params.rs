@@ -14,6 +14,9 @@ pub struct NodeParams {
     pub camera_timeout_ms: f64,
     /// No fresh steering estimate for this long disengages (inference stall).
     pub stall_timeout_ms: f64,
+    /// A camera message whose image data is larger than this is rejected
+    /// (counted and logged) before it is copied into the frame slot.
+    pub max_camera_message_mib: f64,
 }
 
 impl Default for NodeParams {
@@ -23,6 +26,7 @@ impl Default for NodeParams {
             max_frame_age_ms: 100.0,
             camera_timeout_ms: 250.0,
             stall_timeout_ms: 300.0,
+            max_camera_message_mib: 16.0,
         }
     }
 }
@@ -62,6 +66,13 @@ impl NodeParams {
             5000.0,
             "ms",
         )?;
+        range(
+            "max_camera_message_mib",
+            self.max_camera_message_mib,
+            1.0,
+            256.0,
+            "MiB",
+        )?;
         Ok(())
     }
 
@@ -76,6 +87,9 @@ impl NodeParams {
     }
     pub fn stall_timeout_ns(&self) -> u64 {
         ms_to_ns(self.stall_timeout_ms)
+    }
+    pub fn max_camera_message_bytes(&self) -> usize {
+        (self.max_camera_message_mib * 1024.0 * 1024.0) as usize
     }
 }
 
