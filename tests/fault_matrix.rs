@@ -54,6 +54,10 @@ const REENGAGE_AFTER_NS: u64 = 3_000 * MS;
 const END_AFTER_NS: u64 = 4_500 * MS;
 /// A raw STEERING_RPT torque well above the simulator's override threshold.
 const DRIVER_TORQUE_RAW: f64 = 4.0;
+/// The wall clock (ROS time) at the rig's monotonic 0: a real epoch, so that
+/// a jump of an hour backwards stays positive.
+const WALL_AT_0_NS: u64 = 1_765_000_000 * 1_000_000_000;
+const HOUR_NS: u64 = 3_600_000_000_000;
 
 fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -130,6 +134,13 @@ struct Rig {
     frame: Frame,
     seq: u64,
     last_stamp_ns: u64,
+    /// Wall clock = monotonic + offset: the node's (receive time, the age
+    /// of a stamp at arrival) and the camera's (its header stamps). The
+    /// core itself only ever sees monotonic time and that age.
+    node_wall_offset_ns: u64,
+    camera_wall_offset_ns: u64,
+    /// The next frame was stamped before a clock step (in flight across it).
+    in_flight_offset_ns: Option<u64>,
     pending_estimate: Option<(u64, Estimate)>,
     /// With speed control: the route, the pose mode, the distance driven.
     route: Option<speed_common::Route>,
@@ -177,6 +188,9 @@ impl Rig {
             frame: Frame::default(),
             seq: 0,
             last_stamp_ns: 0,
+            node_wall_offset_ns: WALL_AT_0_NS,
+            camera_wall_offset_ns: WALL_AT_0_NS,
+            in_flight_offset_ns: None,
             pending_estimate: None,
             route: None,
             pose: Pose::Normal,
@@ -187,7 +201,14 @@ impl Rig {
     }
 
     /// One camera frame at `now` into `self.frame` (the slot's hand-over).
-    fn camera_frame(&mut self, now: u64) -> bool {
+    fn camera_frame(&mut self, now_mono: u64) -> bool {
+        // the camera stamps with its wall clock (the offset before a step
+        // for a frame in flight across it)
+        let cam_offset = self
+            .in_flight_offset_ns
+            .take()
+            .unwrap_or(self.camera_wall_offset_ns);
+        let now = now_mono + cam_offset;
         let (stamp_ns, kind, data): (u64, PayloadKind, Vec<u8>) = match self.camera {
             Camera::Off => return false,
             Camera::Good | Camera::Burst => (now, jpeg_kind(), self.jpeg.clone()),
@@ -227,16 +248,19 @@ impl Rig {
             }
         };
         self.last_stamp_ns = stamp_ns;
-        // the live node's and replay's rule for the age at arrival; receive
-        // and ROS clocks coincide here
-        let stamp_age_ns =
-            e2e_steer::node::arrival_age_ns(RosTime::from_ns(stamp_ns), RosTime::from_ns(now));
+        // the live node's and replay's rule for the age at arrival: the
+        // node's wall clock at receipt minus the stamp
+        let recv_wall_ns = now_mono + self.node_wall_offset_ns;
+        let stamp_age_ns = e2e_steer::node::arrival_age_ns(
+            RosTime::from_ns(stamp_ns),
+            RosTime::from_ns(recv_wall_ns),
+        );
         self.frame.data = data;
         self.frame.meta = Some(FrameMeta {
             seq: self.seq,
             stamp_ns: RosTime::from_ns(stamp_ns),
-            recv_ns: MonoTime::from_ns(now),
-            exposure_ns: MonoTime::from_ns(now).minus_ns(stamp_age_ns),
+            recv_ns: MonoTime::from_ns(now_mono),
+            exposure_ns: MonoTime::from_ns(now_mono).minus_ns(stamp_age_ns),
             kind,
             frame_id: FrameId::new("interfacea_link2"),
         });
@@ -570,6 +594,14 @@ fn camera_good(r: &mut Rig) {
 fn model_real(r: &mut Rig) {
     r.model = Model::Real;
 }
+/// The wall clock of the computer (node and camera driver alike) steps an
+/// hour; the frame in flight was stamped before the step.
+fn wall_step(r: &mut Rig, forward: bool) {
+    r.in_flight_offset_ns = Some(r.camera_wall_offset_ns);
+    for o in [&mut r.node_wall_offset_ns, &mut r.camera_wall_offset_ns] {
+        *o = if forward { *o + HOUR_NS } else { *o - HOUR_NS };
+    }
+}
 
 fn faults() -> Vec<Fault> {
     let f = |name, expect, inject: fn(&mut Rig), clear: fn(&mut Rig)| Fault {
@@ -658,6 +690,30 @@ fn faults() -> Vec<Fault> {
                 camera_good,
             )
         },
+        Fault {
+            disengages: false,
+            ..f(
+                "clock: the wall clock steps 1 h forward (camera stamps on the same clock)",
+                "",
+                |r| wall_step(r, true),
+                nothing,
+            )
+        },
+        Fault {
+            disengages: false,
+            ..f(
+                "clock: the wall clock steps 1 h back (camera stamps on the same clock)",
+                "",
+                |r| wall_step(r, false),
+                nothing,
+            )
+        },
+        f(
+            "clock: the node's wall clock steps 1 h forward, the camera's does not",
+            "",
+            |r| r.node_wall_offset_ns += HOUR_NS,
+            |r| r.camera_wall_offset_ns = r.node_wall_offset_ns,
+        ),
         f(
             "model: NaN angle reaching the control half",
             "NonFiniteAngle",
