@@ -2,9 +2,8 @@
 //!
 //! - `hil --scenario FILE --fast [--out DIR] [--params P]`: in process, on a
 //!   simulated clock (deterministic);
-//! - `hil --scenario FILE --can IFACE [--out DIR]`: real time, against an
-//!   unmodified `e2e-steer run --can IFACE` process (not implemented yet:
-//!   the command says so);
+//! - `hil --scenario FILE --can IFACE [--out DIR] [--node-bin BIN | --external-node]`:
+//!   real time, against an unmodified `e2e-steer run --can IFACE` process;
 //! - `hil compare --scenario FILE --params A --params B ...`: several models;
 //! - `hil frame --scenario FILE --at S [--offset M] [--heading RAD] --out F.png`:
 //!   the camera frame at a place on the scenario's track.
@@ -30,7 +29,7 @@ struct RunArgs {
     /// The scenario file (YAML, docs/hil.md).
     #[arg(long)]
     scenario: Option<PathBuf>,
-    /// In process, on a simulated clock (without it: real time against a node process, not implemented yet).
+    /// In process, on a simulated clock (without it: real time against a node process on --can).
     #[arg(long)]
     fast: bool,
     /// Output folder (default: out/hil/<scenario>).
@@ -134,15 +133,33 @@ fn run_one(a: RunArgs) -> Result<()> {
     };
     let out = a.out.unwrap_or_else(|| default_out(&scenario, ""));
     if !a.fast {
-        return e2e_steer::hil::realtime::run_cli(&e2e_steer::hil::realtime::RealtimeOptions {
-            scenario,
+        let b = bar(a.quiet, "hil (real time)");
+        let mut progress = |f: f64| b.set_position((f * 1000.0) as u64);
+        let opts = e2e_steer::hil::realtime::RealtimeOptions {
+            scenario: scenario.clone(),
             params: a.params,
-            out,
+            out: out.clone(),
             can: a.can,
             node_bin: a.node_bin,
             external_node: a.external_node,
             quiet: a.quiet,
-        });
+        };
+        let done = e2e_steer::hil::realtime::run_realtime(&opts, &mut progress)
+            .with_context(|| format!("HIL scenario {} in real time", scenario.display()))?;
+        b.finish_and_clear();
+        print_summary(&done.info, &done.scores);
+        let t = &done.timing;
+        println!(
+            "\n{:.1} s in real time ({:.1} s wall, node discovered in {:.1} s): {} frames published, \
+             {} not sent (renderer busy); outputs in {}",
+            t["run_s"].as_f64().unwrap_or(0.0),
+            done.wall_s,
+            t["discovery_s"].as_f64().unwrap_or(0.0),
+            t["frames_rendered"],
+            t["frames_not_sent"],
+            out.display()
+        );
+        return Ok(());
     }
     let b = bar(a.quiet, "hil --fast");
     let mut progress = |f: f64| b.set_position((f * 1000.0) as u64);

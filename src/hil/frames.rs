@@ -22,6 +22,9 @@ pub enum FrameStatus {
     NoCommand,
     /// Still in the slot when the run ended.
     EndOfRun,
+    /// Real time: captured, but the harness's renderer was still busy with
+    /// an earlier frame and a newer one replaced it (never published).
+    NotSent,
 }
 
 impl FrameStatus {
@@ -35,6 +38,7 @@ impl FrameStatus {
             FrameStatus::InferenceError => "inference_error",
             FrameStatus::NoCommand => "no_command",
             FrameStatus::EndOfRun => "end_of_run",
+            FrameStatus::NotSent => "not_sent",
         }
     }
 }

@@ -5,10 +5,10 @@
 //! - [`fast`]: in process, on a simulated clock, deterministic: the world
 //!   and the node core (slot, inference loop with the real model, control
 //!   core) joined by simulated transport delays;
-//! - [`realtime`] (**not implemented yet**): the node under test is an
-//!   unmodified `e2e-steer run --can IFACE` process; the harness publishes
-//!   the camera and the poses over DDS, plays the PACMod on SocketCAN, and
-//!   scores what it observes.
+//! - [`realtime`]: the node under test is an unmodified
+//!   `e2e-steer run --can IFACE` process; the harness publishes the camera
+//!   and the poses over DDS, plays the PACMod on SocketCAN ([`rt_world`]:
+//!   the same world as a CAN endpoint), and scores what it observes.
 //!
 //! [`setup`] reads a scenario, [`outputs`] writes metrics.json, frames.csv,
 //! can_tx.log, outputs.mcap ([`mcap`]), the plots ([`plots`]) and the
@@ -21,6 +21,7 @@ pub mod mcap;
 pub mod outputs;
 pub mod plots;
 pub mod realtime;
+pub mod rt_world;
 pub mod run;
 pub mod setup;
 

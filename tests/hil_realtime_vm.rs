@@ -1,0 +1,128 @@
+//! The real-time HIL mode (issue 15) over real SocketCAN and DDS: `e2e-steer
+//! hil --scenario tests/data/hil/realtime.yaml --can vcan0` starts an
+//! unmodified `e2e-steer run --can vcan0` process, plays the PACMod on vcan0,
+//! publishes the camera and the poses over DDS (loopback only: the VM has
+//! nothing else) and scores what it observes. Ignored outside the VM;
+//! `scripts/vm-tests.sh` runs it (part of `bash .ci/run`).
+//!
+//! It can fail: the shipped trained model must drive both directions of the
+//! 250 m road from the frames the harness publishes (if the harness did not
+//! feed the node's STEERING_CMD frames to the simulated actuator, or the
+//! node steered from nothing, the car would leave its lane and the safety
+//! driver take over); the scheduled driver torque at 12 s must be exactly
+//! one intervention, cause steering, that the node detected on its own
+//! (the harness sends no intervention: it only counts the node's
+//! `/e2e_steer/interventions` messages) and logged; and the commands must
+//! carry the frames' capture stamps (latency from them to STEERING_CMD on
+//! the bus).
+
+use e2e_steer::can::socketcan::iface_is_up;
+use serde_json::Value;
+use std::path::PathBuf;
+use std::process::Command;
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn bin() -> PathBuf {
+    std::env::var_os("E2E_STEER_BIN")
+        .map_or_else(|| env!("CARGO_BIN_EXE_e2e-steer").into(), PathBuf::from)
+}
+
+fn json(path: &std::path::Path) -> Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+#[test]
+#[ignore = "needs vcan and DDS on loopback: scripts/vm-tests.sh runs it in a qemu VM"]
+fn the_node_process_drives_in_real_time_and_detects_the_driver_torque() {
+    assert!(
+        std::env::var_os("E2E_STEER_IN_VCAN_VM").is_some(),
+        "run through scripts/vm-tests.sh"
+    );
+    assert!(iface_is_up("vcan0"), "vcan0 missing in the VM");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("out");
+    let t0 = std::time::Instant::now();
+    let run = Command::new(bin())
+        .args(["hil", "--scenario"])
+        .arg(repo().join("tests/data/hil/realtime.yaml"))
+        .args(["--can", "vcan0", "--quiet", "--out"])
+        .arg(&out)
+        .arg("--node-bin")
+        .arg(bin())
+        .env("E2E_STEER_LOG", "warn")
+        .output()
+        .expect("start e2e-steer hil");
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    let node_log = std::fs::read_to_string(out.join("node.log")).unwrap_or_default();
+    println!("{stdout}\n(hil took {:.1} s)", t0.elapsed().as_secs_f64());
+    assert!(
+        run.status.success(),
+        "hil failed:\n{stdout}\n{stderr}\nnode.log:\n{node_log}"
+    );
+    let timing = json(&out.join("timing.json"));
+    println!("timing.json: {timing:#}");
+    assert_eq!(
+        timing["world_finished"], true,
+        "the road was driven to its end"
+    );
+    assert_eq!(timing["node_died_during_run"], false);
+
+    let m = json(&out.join("metrics.json"));
+    let total = &m["total"];
+    for dir_name in ["forward", "reverse"] {
+        let d = &m["by_direction"][dir_name];
+        let dist = d["distance_m"].as_f64().unwrap_or(0.0);
+        assert!(dist > 240.0, "{dir_name}: drove {dist} m");
+        assert_eq!(
+            d["takeovers"], 0,
+            "{dir_name}: the safety driver had to take over: {d:#}"
+        );
+        let share = d["autonomous_share"].as_f64().unwrap_or(0.0);
+        assert!(share > 0.75, "{dir_name}: autonomous {share}: {d:#}");
+        let mae = d["lateral"]["mae_m"].as_f64().unwrap_or(9.0);
+        assert!(mae < 0.5, "{dir_name}: lateral MAE {mae} m");
+        let cmds = d["commands"].as_u64().unwrap_or(0);
+        assert!(cmds > 100, "{dir_name}: {cmds} commands seen");
+    }
+    // exactly one intervention, the scripted torque, detected by the node
+    assert_eq!(total["interventions"], 1, "{total:#}");
+    assert_eq!(m["by_direction"]["forward"]["interventions"], 1);
+    assert_eq!(total["interventions_by_cause"]["steering"], 1, "{total:#}");
+    let events = json(&out.join("events.json"));
+    let events = events.as_array().expect("events");
+    let start = events
+        .iter()
+        .find(|e| e["event"] == "leg_start")
+        .and_then(|e| e["t_ns"].as_u64())
+        .expect("leg start");
+    let iv: Vec<&Value> = events
+        .iter()
+        .filter(|e| e["event"] == "intervention")
+        .collect();
+    assert_eq!(iv.len(), 1, "{iv:?}");
+    let after_ms = (iv[0]["t_ns"].as_u64().unwrap_or(0) as f64 - start as f64) * 1e-6 - 12_000.0;
+    assert!(
+        (0.0..1000.0).contains(&after_ms),
+        "the intervention {after_ms} ms after the torque"
+    );
+    let log = std::fs::read_to_string(out.join("interventions.jsonl")).unwrap_or_default();
+    assert_eq!(log.lines().count(), 1, "the node's intervention log: {log}");
+    // the commands carry the frames' stamps: latency capture -> STEERING_CMD
+    let p50 = total["latency_ms"]["p50"].as_f64().expect("latency p50");
+    assert!((1.0..500.0).contains(&p50), "latency p50 {p50} ms");
+    // the same files as --fast
+    for f in [
+        "frames.csv",
+        "can_tx.log",
+        "outputs.mcap",
+        "node-params.yaml",
+        "expert.csv",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+}
