@@ -3,7 +3,8 @@
 # throw-away qemu VM with vcan0 and vcan1 (scripts/run-in-vcan-vm.sh), in one
 # boot. Exits non-zero if any test fails or the VM does not report.
 #
-#   scripts/vm-tests.sh [--test NAME]...   (default: socketcan_vm, pacmod_vcan_vm, cli_vcan_vm)
+#   scripts/vm-tests.sh [--test NAME]...   (default: socketcan_vm, pacmod_vcan_vm, cli_vcan_vm,
+#                                          hil_realtime_vm)
 #
 # Outside the VM these tests are #[ignore]d; here they run with
 # --include-ignored and E2E_STEER_IN_VCAN_VM=1, and fail if vcan0 is missing.
@@ -41,6 +42,11 @@ export VCANVM_CACHE=${VCANVM_CACHE:-$HOME/.cache/vcanvm}
 export VCANVM_IFACES=${VCANVM_IFACES:-"vcan0 vcan1"}
 # the payload must not need more than this (a hung test must not eat CI)
 export VCANVM_TIMEOUT=${VCANVM_TIMEOUT:-240}
+# the real-time HIL test runs a model: tract picks AVX kernels on `-cpu max`,
+# which TCG emulates about 5x slower than SSE4.2 ones (PilotNet 2.5 s instead
+# of 0.5 s per frame); two vCPUs let the harness and the node run side by side
+export VCANVM_TCG_CPU=${VCANVM_TCG_CPU:-Nehalem}
+export VCANVM_SMP=${VCANVM_SMP:-2}
 
 tests=()
 while [ $# -gt 0 ]; do
@@ -49,7 +55,7 @@ while [ $# -gt 0 ]; do
     *) echo "usage: $0 [--test NAME]..." >&2; exit 2 ;;
   esac
 done
-[ ${#tests[@]} -gt 0 ] || tests=(--test socketcan_vm --test pacmod_vcan_vm --test cli_vcan_vm)
+[ ${#tests[@]} -gt 0 ] || tests=(--test socketcan_vm --test pacmod_vcan_vm --test cli_vcan_vm --test hil_realtime_vm)
 
 t0=$(date +%s.%N)
 # Build; collect the test executables and the e2e-steer binary (the CLI

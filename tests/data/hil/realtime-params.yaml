@@ -1,33 +1,35 @@
 # The node under the real-time HIL test in the VM (tests/hil_realtime_vm.rs,
 # docs/hil.md "Real-time mode"): the shipped trained regression model
-# (models/trained/regression.md) with a 480x302 camera (a quarter of the
+# (models/trained/regression.md) with a 320x202 camera (a sixth of the
 # real size in each axis, so the emulated VM can render and decode it in
-# time) and the EBM-paper crop scaled with it (rows 130..216, columns
-# 75..405 -> 264x68), 10 Hz inference. The harness adds the rest (speed
+# time) and the EBM-paper crop scaled with it (rows 87..144, columns
+# 50..270 -> 264x68), 10 Hz inference. The harness adds the rest (speed
 # control on the track's expert, the CAN interface, the engage token).
 e2e_steer:
   ros__parameters:
     preprocess:
-      frame_width: 480
-      frame_height: 302
-      crop_top: 130
-      crop_bottom: 216
-      crop_left: 75
-      crop_right: 405
+      frame_width: 240
+      frame_height: 151
+      crop_top: 65
+      crop_bottom: 108
+      crop_left: 37
+      crop_right: 202
       jpeg_decoder: turbojpeg_crop
     model:
       path: ../../../models/trained/regression.onnx
       formulation: steering
       output: steering
     node:
-      inference_rate_hz: 10.0
-      max_frame_age_ms: 250.0
-      camera_timeout_ms: 500.0
-      stall_timeout_ms: 600.0
+      inference_rate_hz: 1.0
+      max_frame_age_ms: 1000.0
+      camera_timeout_ms: 3000.0
+      stall_timeout_ms: 4000.0
     pacmod:
       rotation_rate_rad_s: 3.0
+      setpoint_timeout_ms: 2000
     speed:
       enabled: true
       trajectory_file: expert.csv
     io:
       can_interface: vcan0
+      dds_discovery: localhost

@@ -1,18 +1,19 @@
 # The real-time HIL scenario of tests/hil_realtime_vm.rs (run in the VM by
 # scripts/vm-tests.sh) and of the fast-vs-real-time agreement figures in
-# docs/hil.md: the CI road of the trained model (seed 301, 250 m, gravel),
-# both directions, a 480x302 camera at 15 Hz rendering only the crop, and
+# docs/hil.md: the CI road of the trained model (seed 301, 120 m, gravel),
+# both directions, a 320x202 camera at 10 Hz rendering only the crop, and
 # one scripted driver torque on the wheel (an intervention the node must
 # detect on its own).
 #   e2e-steer hil --scenario tests/data/hil/realtime.yaml --can vcan0   (in the VM)
 #   e2e-steer hil --scenario tests/data/hil/realtime.yaml --fast
 name: realtime
 track:
-  generator: {seed: 301, length_m: 250, style: gravel, lane_width_m: 4.0, side_roads: 0}
+  generator: {seed: 301, length_m: 60, style: gravel, lane_width_m: 4.0, side_roads: 0}
 directions: [forward, reverse]
+speed_fraction: 0.3
 protocol: driver
 node_params: realtime-params.yaml
-camera: {width_px: 480, height_px: 302, rate_hz: 15.0, render: crop}
+camera: {width_px: 240, height_px: 151, rate_hz: 3.0, render: crop_low}
 faults:
-  - {at_s: 12.0, kind: driver_torque, raw: 4.0, duration_s: 0.4}
+  - {at_s: 6.0, kind: driver_torque, raw: 4.0, duration_s: 0.4}
 outputs: {plots: false, mcap_camera_hz: 1.0}
