@@ -6,7 +6,7 @@
 //! `scripts/vm-tests.sh` runs it (part of `bash .ci/run`).
 //!
 //! It can fail: the shipped trained model must drive both directions of the
-//! 120 m road from the frames the harness publishes (if the harness did not
+//! 60 m road from the frames the harness publishes (if the harness did not
 //! feed the node's STEERING_CMD frames to the simulated actuator, or the
 //! node steered from nothing, the car would leave its lane and the safety
 //! driver take over); the scheduled driver torque at 6 s must be exactly

@@ -3,7 +3,8 @@
 //! - `hil --scenario FILE --fast [--out DIR] [--params P]`: in process, on a
 //!   simulated clock (deterministic);
 //! - `hil --scenario FILE --can IFACE [--out DIR] [--node-bin BIN | --external-node]`:
-//!   real time, against an unmodified `e2e-steer run --can IFACE` process;
+//!   real time, against an unmodified `e2e-steer run --can IFACE` process
+//!   (docs/hil.md "Real-time mode": tested in the vcan VM, small scenario);
 //! - `hil compare --scenario FILE --params A --params B ...`: several models;
 //! - `hil frame --scenario FILE --at S [--offset M] [--heading RAD] --out F.png`:
 //!   the camera frame at a place on the scenario's track.

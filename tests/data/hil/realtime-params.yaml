@@ -1,10 +1,12 @@
 # The node under the real-time HIL test in the VM (tests/hil_realtime_vm.rs,
 # docs/hil.md "Real-time mode"): the shipped trained regression model
-# (models/trained/regression.md) with a 320x202 camera (a sixth of the
-# real size in each axis, so the emulated VM can render and decode it in
-# time) and the EBM-paper crop scaled with it (rows 87..144, columns
-# 50..270 -> 264x68), 10 Hz inference. The harness adds the rest (speed
-# control on the track's expert, the CAN interface, the engage token).
+# (models/trained/regression.md) with a 240x151 camera (an eighth of the
+# real size in each axis) and the EBM-paper crop scaled with it (rows
+# 65..108, columns 37..202, resized to 264x68), at most 1 Hz inference,
+# and the timeouts widened for an emulated VM (inference 0.4-1.3 s per
+# frame there; pacmod.setpoint_timeout_ms at its 2000 ms maximum). Not
+# settings for a car. The harness adds the rest (speed control on the
+# track's expert, the CAN interface, the engage token).
 e2e_steer:
   ros__parameters:
     preprocess:

@@ -1,9 +1,11 @@
 # The real-time HIL scenario of tests/hil_realtime_vm.rs (run in the VM by
 # scripts/vm-tests.sh) and of the fast-vs-real-time agreement figures in
-# docs/hil.md: the CI road of the trained model (seed 301, 120 m, gravel),
-# both directions, a 320x202 camera at 10 Hz rendering only the crop, and
-# one scripted driver torque on the wheel (an intervention the node must
-# detect on its own).
+# docs/hil.md: the CI road of the trained model (seed 301, 60 m, gravel),
+# both directions at 0.3 of the expert's speed, a 240x151 camera at 3 Hz
+# (`crop_low`), and one scripted driver torque on the wheel 6 s after the
+# first leg's start (an intervention the node must detect on its own).
+# Sized for an emulated (TCG) VM on a loaded 2-core host, where PilotNet
+# takes about 0.4-1.3 s per frame (docs/hil.md "Real-time mode").
 #   e2e-steer hil --scenario tests/data/hil/realtime.yaml --can vcan0   (in the VM)
 #   e2e-steer hil --scenario tests/data/hil/realtime.yaml --fast
 name: realtime
