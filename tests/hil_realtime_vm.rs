@@ -9,7 +9,7 @@
 //! 60 m road from the frames the harness publishes (if the harness did not
 //! feed the node's STEERING_CMD frames to the simulated actuator, or the
 //! node steered from nothing, the car would leave its lane and the safety
-//! driver take over); the scheduled driver torque at 6 s must be exactly
+//! driver take over); the scheduled driver torque at 12 s must be exactly
 //! one intervention, cause steering, that the node detected on its own
 //! (the harness sends no intervention: it only counts the node's
 //! `/e2e_steer/interventions` messages) and logged; and the commands must
@@ -120,7 +120,7 @@ fn the_node_process_drives_in_real_time_and_detects_the_driver_torque() {
         .filter(|e| e["event"] == "intervention")
         .collect();
     assert_eq!(iv.len(), 1, "{iv:?}");
-    let after_ms = (iv[0]["t_ns"].as_u64().unwrap_or(0) as f64 - start as f64) * 1e-6 - 6_000.0;
+    let after_ms = (iv[0]["t_ns"].as_u64().unwrap_or(0) as f64 - start as f64) * 1e-6 - 12_000.0;
     assert!(
         (0.0..1000.0).contains(&after_ms),
         "the intervention {after_ms} ms after the torque"
