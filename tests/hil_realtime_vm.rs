@@ -85,7 +85,7 @@ fn the_node_process_drives_in_real_time_and_detects_the_driver_torque() {
     }
     for l in node_log
         .lines()
-        .filter(|l| l.contains("to=Faulted") || l.contains("ntervention") || l.contains("WARN"))
+        .filter(|l| l.contains("engagement transition") || l.contains("WARN"))
     {
         println!("node.log: {l}");
     }
