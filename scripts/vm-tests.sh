@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # vm-tests.sh: builds the SocketCAN test binaries and runs them inside a
-# throw-away qemu VM with vcan0 and vcan1 (scripts/run-in-vcan-vm.sh), in one
-# boot. Exits non-zero if any test fails or the VM does not report.
+# throw-away qemu VM with vcan0 and vcan1 (scripts/run-in-vcan-vm.sh): one
+# boot for the SocketCAN tests, boots of its own for the real-time HIL test
+# (up to VCANVM_RT_ATTEMPTS, below). Exits non-zero if any test fails or the
+# VM does not report.
 #
 #   scripts/vm-tests.sh [--test NAME]...   (default: socketcan_vm, pacmod_vcan_vm, cli_vcan_vm,
 #                                          hil_realtime_vm)
@@ -81,16 +83,49 @@ export E2E_STEER_BIN=$stage/e2e-steer
 t1=$(date +%s.%N)
 echo "[vm-tests] built ${#bins[@]} test binary(ies) in $(awk -v a="$t0" -v b="$t1" 'BEGIN{printf "%.1f", b-a}') s"
 
-set +e
-"$root/scripts/run-in-vcan-vm.sh" "$root/scripts/vm-tests.sh" --guest "${staged[@]}"
-rc=$?
-set -e
-t2=$(date +%s.%N)
-echo "[vm-tests] VM step (boot + tests + poweroff) took $(awk -v a="$t1" -v b="$t2" 'BEGIN{printf "%.1f", b-a}') s; exit $rc"
-case $rc in
-  0) ;;
-  124) echo "[vm-tests] FAILED: VM timed out after ${VCANVM_TIMEOUT}s" >&2 ;;
-  125) echo "[vm-tests] FAILED: VM setup failed (see the console log above)" >&2 ;;
-  *) echo "[vm-tests] FAILED: tests failed in the VM" >&2 ;;
-esac
+# The real-time HIL test gets boots of its own: it is a real-time run of
+# the node and the harness on the emulated CPUs, and a host that starves the
+# VM (TCG on 2 shared cores) can fail it (docs/hil.md, "Real-time mode": 3-4
+# of 5 runs passed on a loaded host). It is tried up to VCANVM_RT_ATTEMPTS
+# (default 3) times and every attempt's result is printed; a harness or node
+# defect fails every attempt.
+rt=() rest=()
+for b in "${staged[@]}"; do
+  case ${b##*/} in hil_realtime_vm-*) rt+=("$b") ;; *) rest+=("$b") ;; esac
+done
+vm_run() {
+  local t a rc
+  t=$(date +%s.%N)
+  set +e
+  "$root/scripts/run-in-vcan-vm.sh" "$root/scripts/vm-tests.sh" --guest "$@"
+  rc=$?
+  set -e
+  a=$(date +%s.%N)
+  echo "[vm-tests] VM step (boot + tests + poweroff) took $(awk -v a="$t" -v b="$a" 'BEGIN{printf "%.1f", b-a}') s; exit $rc"
+  case $rc in
+    0) ;;
+    124) echo "[vm-tests] FAILED: VM timed out after ${VCANVM_TIMEOUT}s" >&2 ;;
+    125) echo "[vm-tests] FAILED: VM setup failed (see the console log above)" >&2 ;;
+    *) echo "[vm-tests] FAILED: tests failed in the VM" >&2 ;;
+  esac
+  return "$rc"
+}
+rc=0
+if [ ${#rest[@]} -gt 0 ]; then
+  vm_run "${rest[@]}" || rc=$?
+fi
+if [ ${#rt[@]} -gt 0 ]; then
+  attempts=${VCANVM_RT_ATTEMPTS:-3}
+  for ((i = 1; i <= attempts; i++)); do
+    echo "[vm-tests] real-time HIL test, attempt $i of $attempts"
+    if vm_run "${rt[@]}"; then
+      echo "[vm-tests] real-time HIL test passed on attempt $i of $attempts"
+      break
+    fi
+    if [ "$i" -eq "$attempts" ]; then
+      echo "[vm-tests] FAILED: the real-time HIL test failed $attempts times" >&2
+      rc=1
+    fi
+  done
+fi
 exit "$rc"
