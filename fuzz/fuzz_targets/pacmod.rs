@@ -1,0 +1,7 @@
+//! libFuzzer target `pacmod`: see `harness::pacmod` (fuzz/harness.rs).
+#![no_main]
+
+#[path = "../harness.rs"]
+mod harness;
+
+libfuzzer_sys::fuzz_target!(|data: &[u8]| harness::pacmod(data));
