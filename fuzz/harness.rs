@@ -26,9 +26,12 @@ use e2e_steer_core::preprocess::{PreprocessParams, Preprocessor};
 use e2e_steer_core::speed::trajectory::Trajectory;
 use e2e_steer_core::speed::DirectionalLookup;
 
+/// A target's body: any input, returns normally unless it found a bug.
+pub type Target = fn(&[u8]);
+
 /// Every target, by name (the file names of `fuzz/fuzz_targets/` and the
 /// folders of `fuzz/seeds/`).
-pub const TARGETS: &[(&str, fn(&[u8]))] = &[
+pub const TARGETS: &[(&str, Target)] = &[
     ("cdr_msgs", cdr_msgs),
     ("camera_encoded", camera_encoded),
     ("camera_raw", camera_raw),

@@ -7,8 +7,9 @@
 #   systemd              systemd-analyze verify of the unit file
 #   fonts-dejavu-core    text in the replay report's plots
 #   xz-utils, util-linux the VM runner (kernel unpacking, flock)
+#   g++                  libFuzzer (C++, built by the libfuzzer-sys crate) for scripts/fuzz.sh
 set -euo pipefail
-pkgs=(cmake nasm qemu-system-x86 busybox-static iproute2 systemd fonts-dejavu-core xz-utils util-linux)
+pkgs=(cmake nasm qemu-system-x86 busybox-static iproute2 systemd fonts-dejavu-core xz-utils util-linux g++)
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
