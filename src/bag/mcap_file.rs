@@ -6,6 +6,7 @@
 
 use super::{BagError, BagMessage, Channel, FileSummary, Interner, MessageFilter};
 use mcap::sans_io::indexed_reader::{IndexedReadEvent, IndexedReader, IndexedReaderOptions};
+use mcap::sans_io::linear_reader::LinearReaderOptions;
 use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
 use std::collections::HashMap;
 use std::fs::File;
@@ -14,6 +15,22 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 const SUPPORTED_CHUNK_COMPRESSION: [&str; 3] = ["", "zstd", "lz4"];
+
+/// The longest record (a message, a schema, a chunk) the streaming reader
+/// accepts: a corrupt length field is refused as corrupt instead of being
+/// allocated (the mcap crate's linear reader otherwise reserves whatever
+/// the file claims: 8 EB aborted the process; found by fuzzing,
+/// `fuzz/seeds/bag_mcap/crash-fcfe7f92...`). A ROS message above 256 MiB
+/// is far beyond anything the node records (a raw 1920x1208 frame is 7 MB).
+const MAX_RECORD_BYTES: usize = 256 << 20;
+
+/// The streaming (file-order) reader with the record length limit.
+fn linear_reader(file: File) -> mcap::io::MessageReader<BufReader<File>> {
+    mcap::io::MessageReader::new_with_options(
+        BufReader::with_capacity(1 << 20, file),
+        LinearReaderOptions::default().with_record_length_limit(MAX_RECORD_BYTES),
+    )
+}
 
 /// An opened MCAP file.
 pub(crate) struct McapFile {
@@ -52,6 +69,23 @@ impl McapFile {
                 });
             }
         }
+        if let Some(s) = &summary {
+            // the indexed reader allocates a chunk's sizes as the index claims
+            // them (26 TB aborted the process; found by fuzzing,
+            // `fuzz/seeds/bag_mcap/crash-3eae4721...`)
+            let limit = MAX_RECORD_BYTES as u64;
+            if let Some(ci) = s.chunk_indexes.iter().find(|c| {
+                c.uncompressed_size > limit || c.compressed_size > limit || c.chunk_length > limit
+            }) {
+                return Err(BagError::corrupt(
+                    path,
+                    format!(
+                        "chunk at offset {} claims {} bytes ({} compressed; limit {limit})",
+                        ci.chunk_start_offset, ci.uncompressed_size, ci.compressed_size
+                    ),
+                ));
+            }
+        }
         let has_stats = summary.as_ref().is_some_and(|s| s.stats.is_some());
         let mut channels = HashMap::new();
         let mut out = FileSummary::default();
@@ -61,6 +95,17 @@ impl McapFile {
             }
             if let Some(stats) = &s.stats {
                 if stats.message_count > 0 {
+                    // an inverted range made `duration_ns` overflow (found
+                    // by fuzzing, `fuzz/seeds/bag_mcap/crash-1ea05f31...`)
+                    if stats.message_start_time > stats.message_end_time {
+                        return Err(BagError::corrupt(
+                            path,
+                            format!(
+                                "statistics: first message at {} ns is after the last at {} ns",
+                                stats.message_start_time, stats.message_end_time
+                            ),
+                        ));
+                    }
                     out.time_range_ns = Some((stats.message_start_time, stats.message_end_time));
                 }
                 for (id, count) in &stats.channel_message_counts {
@@ -74,7 +119,7 @@ impl McapFile {
             // counts and time range.
             file.seek(SeekFrom::Start(0))
                 .map_err(|e| BagError::io(path, e))?;
-            let reader = mcap::io::MessageReader::new(BufReader::with_capacity(1 << 20, file));
+            let reader = linear_reader(file);
             let mut seen: HashMap<u16, Channel> = HashMap::new();
             for msg in reader {
                 let msg = msg.map_err(|e| BagError::mcap(path, e))?;
@@ -128,10 +173,7 @@ impl McapFile {
                     buf: Vec::new(),
                 }
             }
-            None => Inner::Linear(mcap::io::MessageReader::new(BufReader::with_capacity(
-                1 << 20,
-                file,
-            ))),
+            None => Inner::Linear(linear_reader(file)),
         };
         Ok(McapIter {
             path: self.path.clone(),
@@ -214,6 +256,12 @@ impl McapIter {
                 };
                 match event.map_err(|e| BagError::mcap(&self.path, e))? {
                     IndexedReadEvent::ReadChunkRequest { offset, length } => {
+                        if length > MAX_RECORD_BYTES {
+                            return Err(BagError::corrupt(
+                                &self.path,
+                                format!("chunk at offset {offset} claims {length} bytes (limit {MAX_RECORD_BYTES})"),
+                            ));
+                        }
                         buf.resize(length, 0);
                         file.seek(SeekFrom::Start(offset))
                             .and_then(|_| file.read_exact(buf))
@@ -288,5 +336,70 @@ impl Iterator for McapIter {
             self.done = true;
         }
         r
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A valid MCAP frame (start magic, a footer without summary, end
+    /// magic) around one Header record whose length field claims about
+    /// 8 EB: opening it is a corrupt-file error, not an abort.
+    #[test]
+    fn a_record_length_past_the_limit_is_corrupt_not_an_allocation() {
+        let mut bytes = mcap::MAGIC.to_vec();
+        bytes.push(0x01); // Header record
+        bytes.extend_from_slice(&0x6f6f_6f6f_6f6f_6f6f_u64.to_le_bytes());
+        bytes.extend_from_slice(&[0u8; 32]);
+        bytes.push(0x02); // Footer: no summary section
+        bytes.extend_from_slice(&20u64.to_le_bytes());
+        bytes.extend_from_slice(&[0u8; 20]);
+        bytes.extend_from_slice(mcap::MAGIC);
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("huge_record.mcap");
+        std::fs::write(&path, &bytes).unwrap();
+        let err = McapFile::open(&path, &mut Interner::default())
+            .err()
+            .expect("a record length of 8 EB must be refused");
+        assert!(matches!(err, BagError::Corrupt { .. }), "{err}");
+    }
+
+    /// The fuzzer's input whose chunk index claims a 26 TB chunk: refused
+    /// when the file is opened, before any message is read.
+    #[test]
+    fn a_chunk_index_past_the_limit_is_corrupt_not_an_allocation() {
+        let bytes = include_bytes!(
+            "../../fuzz/seeds/bag_mcap/crash-3eae4721b1f4feac7aefd4564857cfb1826eb58e"
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("huge_chunk.mcap");
+        std::fs::write(&path, bytes).unwrap();
+        let err = McapFile::open(&path, &mut Interner::default())
+            .err()
+            .expect("a 26 TB chunk must be refused");
+        assert!(
+            matches!(&err, BagError::Corrupt { detail, .. } if detail.contains("limit")),
+            "{err}"
+        );
+    }
+
+    /// The fuzzer's input whose statistics put the first message after the
+    /// last: refused when opened (it made `duration_ns` overflow).
+    #[test]
+    fn inverted_statistics_are_corrupt() {
+        let bytes = include_bytes!(
+            "../../fuzz/seeds/bag_mcap/crash-1ea05f31b9a8645014e896e04251b741fa4ad8c7"
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("inverted.mcap");
+        std::fs::write(&path, bytes).unwrap();
+        let err = McapFile::open(&path, &mut Interner::default())
+            .err()
+            .expect("inverted statistics must be refused");
+        assert!(
+            matches!(&err, BagError::Corrupt { detail, .. } if detail.contains("after the last")),
+            "{err}"
+        );
     }
 }

@@ -311,7 +311,7 @@ impl BagReader {
 
     /// Last minus first log time, as `ros2 bag info` reports it.
     pub fn duration_ns(&self) -> u64 {
-        self.time_range_ns.map_or(0, |(a, b)| b - a)
+        self.time_range_ns.map_or(0, |(a, b)| b.saturating_sub(a))
     }
 
     /// The messages that pass `filter`, in log-time order over all files
