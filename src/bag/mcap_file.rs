@@ -24,6 +24,80 @@ const SUPPORTED_CHUNK_COMPRESSION: [&str; 3] = ["", "zstd", "lz4"];
 /// is far beyond anything the node records (a raw 1920x1208 frame is 7 MB).
 const MAX_RECORD_BYTES: usize = 256 << 20;
 
+/// Walks the top-level records of a file to be streamed and, in every
+/// uncompressed chunk, the records inside it: one that runs past its chunk
+/// is a corrupt-file error here, because the mcap crate's linear reader
+/// (0.26.0, `linear_reader.rs:745`) subtracts its length from the chunk's
+/// remaining size unchecked (an overflow panic with overflow checks, a
+/// reader running past the chunk without; found by fuzzing,
+/// `fuzz/seeds/bag_mcap/crash-86c16e89...`). Anything else malformed is
+/// left to the mcap crate to report.
+fn check_uncompressed_chunks(path: &Path, file: &mut File, size: u64) -> Result<(), BagError> {
+    const CHUNK: u8 = 0x06;
+    const FOOTER: u8 = 0x02;
+    let mut r = BufReader::new(&mut *file);
+    let mut at = mcap::MAGIC.len() as u64;
+    let io = |e: std::io::Error| BagError::io(path, e);
+    let u64_at = |r: &mut BufReader<&mut File>| -> Option<u64> {
+        let mut b = [0u8; 8];
+        r.read_exact(&mut b).ok().map(|_| u64::from_le_bytes(b))
+    };
+    loop {
+        r.seek(SeekFrom::Start(at)).map_err(io)?;
+        let mut op = [0u8; 1];
+        if r.read_exact(&mut op).is_err() {
+            return Ok(());
+        }
+        let Some(len) = u64_at(&mut r) else {
+            return Ok(());
+        };
+        let Some(end) = at.checked_add(9).and_then(|a| a.checked_add(len)) else {
+            return Ok(());
+        };
+        if op[0] == FOOTER || end > size {
+            return Ok(());
+        }
+        if op[0] == CHUNK {
+            // message_start_time, message_end_time, uncompressed_size, crc
+            let mut head = [0u8; 28];
+            let mut clen = [0u8; 4];
+            if r.read_exact(&mut head).is_err() || r.read_exact(&mut clen).is_err() {
+                return Ok(());
+            }
+            let clen = u32::from_le_bytes(clen) as u64;
+            r.seek_relative(clen as i64).map_err(io)?;
+            let Some(records_len) = u64_at(&mut r) else {
+                return Ok(());
+            };
+            if clen == 0 {
+                let mut rem = records_len;
+                while rem > 0 {
+                    let mut inner_op = [0u8; 1];
+                    let inner_len = if rem >= 9 && r.read_exact(&mut inner_op).is_ok() {
+                        u64_at(&mut r)
+                    } else {
+                        None
+                    };
+                    match inner_len.and_then(|l| l.checked_add(9)) {
+                        Some(n) if n <= rem => {
+                            rem -= n;
+                            r.seek_relative((n - 9).min(i64::MAX as u64) as i64)
+                                .map_err(io)?;
+                        }
+                        _ => {
+                            return Err(BagError::corrupt(
+                                path,
+                                format!("a record in the chunk at offset {at} runs past the chunk"),
+                            ))
+                        }
+                    }
+                }
+            }
+        }
+        at = end;
+    }
+}
+
 /// The streaming (file-order) reader with the record length limit.
 fn linear_reader(file: File) -> mcap::io::MessageReader<BufReader<File>> {
     mcap::io::MessageReader::new_with_options(
@@ -117,6 +191,7 @@ impl McapFile {
         } else {
             // No statistics or no index: one streaming pass for channels,
             // counts and time range.
+            check_uncompressed_chunks(path, &mut file, size)?;
             file.seek(SeekFrom::Start(0))
                 .map_err(|e| BagError::io(path, e))?;
             let reader = linear_reader(file);
@@ -399,6 +474,25 @@ mod tests {
             .expect("inverted statistics must be refused");
         assert!(
             matches!(&err, BagError::Corrupt { detail, .. } if detail.contains("after the last")),
+            "{err}"
+        );
+    }
+
+    /// The fuzzer's input with a record running past its uncompressed
+    /// chunk: refused when opened (the mcap crate's reader overflowed).
+    #[test]
+    fn a_record_past_its_uncompressed_chunk_is_corrupt() {
+        let bytes = include_bytes!(
+            "../../fuzz/seeds/bag_mcap/crash-86c16e89dd188072e8e5fea8ea77005ed59cdb36"
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("past_chunk.mcap");
+        std::fs::write(&path, bytes).unwrap();
+        let err = McapFile::open(&path, &mut Interner::default())
+            .err()
+            .expect("a record past its chunk must be refused");
+        assert!(
+            matches!(&err, BagError::Corrupt { detail, .. } if detail.contains("runs past the chunk")),
             "{err}"
         );
     }
