@@ -184,7 +184,8 @@ impl McapFile {
                 }
                 for (id, count) in &stats.channel_message_counts {
                     if let Some(ch) = channels.get(id) {
-                        *out.counts.entry(ch.topic.clone()).or_insert(0) += count;
+                        let n = out.counts.entry(ch.topic.clone()).or_insert(0);
+                        *n = n.saturating_add(*count);
                     }
                 }
             }
@@ -495,5 +496,19 @@ mod tests {
             matches!(&err, BagError::Corrupt { detail, .. } if detail.contains("runs past the chunk")),
             "{err}"
         );
+    }
+
+    /// The fuzzer's input whose statistics claim message counts that
+    /// overflow when summed: the counts saturate instead of panicking.
+    #[test]
+    fn message_counts_past_u64_saturate() {
+        let bytes = include_bytes!(
+            "../../fuzz/seeds/bag_mcap/crash-bc361bf77e98852184b44da298bafa6025238a76"
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("counts.mcap");
+        std::fs::write(&path, bytes).unwrap();
+        let bag = crate::bag::BagReader::open(&path).expect("the file opens");
+        assert_eq!(bag.message_count(), u64::MAX);
     }
 }

@@ -296,7 +296,11 @@ impl BagReader {
 
     /// Total message count over all topics.
     pub fn message_count(&self) -> u64 {
-        self.topics.iter().map(|t| t.message_count).sum()
+        // saturating: a corrupt file's statistics may claim any count (an
+        // overflow found by fuzzing, `fuzz/seeds/bag_mcap/crash-bc361bf7...`)
+        self.topics
+            .iter()
+            .fold(0u64, |n, t| n.saturating_add(t.message_count))
     }
 
     /// Log time of the first message (0 for an empty bag).
@@ -385,7 +389,9 @@ fn topics_from_files(files: &[StorageFile]) -> Vec<TopicInfo> {
                 serialization_format: ch.serialization_format.clone(),
                 message_count: 0,
             });
-            t.message_count += s.counts.get(name).copied().unwrap_or(0);
+            t.message_count = t
+                .message_count
+                .saturating_add(s.counts.get(name).copied().unwrap_or(0));
         }
     }
     out.into_values().collect()
