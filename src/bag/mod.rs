@@ -296,7 +296,11 @@ impl BagReader {
 
     /// Total message count over all topics.
     pub fn message_count(&self) -> u64 {
-        self.topics.iter().map(|t| t.message_count).sum()
+        // saturating: a corrupt file's statistics may claim any count (an
+        // overflow found by fuzzing, `fuzz/seeds/bag_mcap/crash-bc361bf7...`)
+        self.topics
+            .iter()
+            .fold(0u64, |n, t| n.saturating_add(t.message_count))
     }
 
     /// Log time of the first message (0 for an empty bag).
@@ -311,7 +315,7 @@ impl BagReader {
 
     /// Last minus first log time, as `ros2 bag info` reports it.
     pub fn duration_ns(&self) -> u64 {
-        self.time_range_ns.map_or(0, |(a, b)| b - a)
+        self.time_range_ns.map_or(0, |(a, b)| b.saturating_sub(a))
     }
 
     /// The messages that pass `filter`, in log-time order over all files
@@ -385,7 +389,9 @@ fn topics_from_files(files: &[StorageFile]) -> Vec<TopicInfo> {
                 serialization_format: ch.serialization_format.clone(),
                 message_count: 0,
             });
-            t.message_count += s.counts.get(name).copied().unwrap_or(0);
+            t.message_count = t
+                .message_count
+                .saturating_add(s.counts.get(name).copied().unwrap_or(0));
         }
     }
     out.into_values().collect()
