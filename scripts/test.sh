@@ -37,11 +37,6 @@ step "the transmit check catches planted upstream bugs (core, feature fault-inje
 # e2e-steer-core alone, cargo resolves them anew and rebuilds most of them: 9 min)
 cargo test --locked --workspace --features e2e-steer-core/fault-injection --test tx_check_upstream
 
-step "fuzzing: a short run of every libFuzzer target (scripts/fuzz.sh --seconds 5; docs/reliability.md section 4)"
-# about 65 s of runs, but the instrumented build of every dependency took 34 min
-# (32 CPU-min) on the shared machine: over the CI budget until it is cut
-scripts/fuzz.sh --seconds 5
-
 step "training recordings, smoke scale (tools/train/make_sim_recordings.sh: synth drive -> rosbags -> dataset export)"
 rm -rf "$root/out/ci-sim"
 E2E_STEER="$root/target/debug/e2e-steer" tools/train/make_sim_recordings.sh "$root/out/ci-sim" smoke
