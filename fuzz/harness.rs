@@ -294,14 +294,23 @@ static DIR_MCAP: OnceLock<Option<tempfile::TempDir>> = OnceLock::new();
 /// The rosbag2 reader on a single mcap storage file (`BagReader::open` of
 /// a `.mcap` path): summaries, every message, the replay's decoding.
 pub fn bag_mcap(data: &[u8]) {
-    let Some(dir) = DIR_MCAP.get_or_init(|| tempfile::tempdir().ok()) else {
+    read_all(&input_file(&DIR_MCAP, "input.mcap", data));
+}
+
+/// `data` written to `name` in a temporary directory made once per process.
+fn input_file(
+    dir: &'static OnceLock<Option<tempfile::TempDir>>,
+    name: &str,
+    data: &[u8],
+) -> std::path::PathBuf {
+    let Some(dir) = dir.get_or_init(|| tempfile::tempdir().ok()) else {
         panic!("fuzz set-up: no temporary directory");
     };
-    let path = dir.path().join("input.mcap");
+    let path = dir.path().join(name);
     if std::fs::write(&path, data).is_err() {
         panic!("fuzz set-up: cannot write {}", path.display());
     }
-    read_all(&path);
+    path
 }
 
 // ---- bag_sqlite ------------------------------------------------------------
@@ -310,14 +319,7 @@ static DIR_SQLITE: OnceLock<Option<tempfile::TempDir>> = OnceLock::new();
 /// The rosbag2 reader on a single sqlite storage file (`BagReader::open` of
 /// a `.db3` path): summaries, every message, the replay's decoding.
 pub fn bag_sqlite(data: &[u8]) {
-    let Some(dir) = DIR_SQLITE.get_or_init(|| tempfile::tempdir().ok()) else {
-        panic!("fuzz set-up: no temporary directory");
-    };
-    let path = dir.path().join("input.db3");
-    if std::fs::write(&path, data).is_err() {
-        panic!("fuzz set-up: cannot write {}", path.display());
-    }
-    read_all(&path);
+    read_all(&input_file(&DIR_SQLITE, "input.db3", data));
 }
 
 // ---- bag_metadata ----------------------------------------------------------
