@@ -419,6 +419,23 @@ impl Iterator for McapIter {
 mod tests {
     use super::*;
 
+    /// `bytes` as `name` in a fresh temporary directory (kept alive by the
+    /// returned guard).
+    fn file_of(name: &str, bytes: &[u8]) -> (tempfile::TempDir, std::path::PathBuf) {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join(name);
+        std::fs::write(&path, bytes).unwrap();
+        (dir, path)
+    }
+
+    /// The error of opening `bytes` as an MCAP file.
+    fn open_err(name: &str, bytes: &[u8], why: &str) -> BagError {
+        let (_dir, path) = file_of(name, bytes);
+        McapFile::open(&path, &mut Interner::default())
+            .err()
+            .unwrap_or_else(|| panic!("{why}"))
+    }
+
     /// A valid MCAP frame (start magic, a footer without summary, end
     /// magic) around one Header record whose length field claims about
     /// 8 EB: opening it is a corrupt-file error, not an abort.
@@ -432,12 +449,11 @@ mod tests {
         bytes.extend_from_slice(&20u64.to_le_bytes());
         bytes.extend_from_slice(&[0u8; 20]);
         bytes.extend_from_slice(mcap::MAGIC);
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("huge_record.mcap");
-        std::fs::write(&path, &bytes).unwrap();
-        let err = McapFile::open(&path, &mut Interner::default())
-            .err()
-            .expect("a record length of 8 EB must be refused");
+        let err = open_err(
+            "huge_record.mcap",
+            &bytes,
+            "a record length of 8 EB must be refused",
+        );
         assert!(matches!(err, BagError::Corrupt { .. }), "{err}");
     }
 
@@ -448,12 +464,7 @@ mod tests {
         let bytes = include_bytes!(
             "../../fuzz/seeds/bag_mcap/crash-3eae4721b1f4feac7aefd4564857cfb1826eb58e"
         );
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("huge_chunk.mcap");
-        std::fs::write(&path, bytes).unwrap();
-        let err = McapFile::open(&path, &mut Interner::default())
-            .err()
-            .expect("a 26 TB chunk must be refused");
+        let err = open_err("huge_chunk.mcap", bytes, "a 26 TB chunk must be refused");
         assert!(
             matches!(&err, BagError::Corrupt { detail, .. } if detail.contains("limit")),
             "{err}"
@@ -467,12 +478,11 @@ mod tests {
         let bytes = include_bytes!(
             "../../fuzz/seeds/bag_mcap/crash-1ea05f31b9a8645014e896e04251b741fa4ad8c7"
         );
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("inverted.mcap");
-        std::fs::write(&path, bytes).unwrap();
-        let err = McapFile::open(&path, &mut Interner::default())
-            .err()
-            .expect("inverted statistics must be refused");
+        let err = open_err(
+            "inverted.mcap",
+            bytes,
+            "inverted statistics must be refused",
+        );
         assert!(
             matches!(&err, BagError::Corrupt { detail, .. } if detail.contains("after the last")),
             "{err}"
@@ -486,12 +496,11 @@ mod tests {
         let bytes = include_bytes!(
             "../../fuzz/seeds/bag_mcap/crash-86c16e89dd188072e8e5fea8ea77005ed59cdb36"
         );
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("past_chunk.mcap");
-        std::fs::write(&path, bytes).unwrap();
-        let err = McapFile::open(&path, &mut Interner::default())
-            .err()
-            .expect("a record past its chunk must be refused");
+        let err = open_err(
+            "past_chunk.mcap",
+            bytes,
+            "a record past its chunk must be refused",
+        );
         assert!(
             matches!(&err, BagError::Corrupt { detail, .. } if detail.contains("runs past the chunk")),
             "{err}"
@@ -505,9 +514,7 @@ mod tests {
         let bytes = include_bytes!(
             "../../fuzz/seeds/bag_mcap/crash-bc361bf77e98852184b44da298bafa6025238a76"
         );
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("counts.mcap");
-        std::fs::write(&path, bytes).unwrap();
+        let (_dir, path) = file_of("counts.mcap", bytes);
         let bag = crate::bag::BagReader::open(&path).expect("the file opens");
         assert_eq!(bag.message_count(), u64::MAX);
     }
