@@ -46,9 +46,12 @@ export VCANVM_IFACES=${VCANVM_IFACES:-"vcan0 vcan1"}
 export VCANVM_TIMEOUT=${VCANVM_TIMEOUT:-240}
 # the real-time HIL test runs a model: tract picks AVX kernels on `-cpu max`,
 # which TCG emulates about 5x slower than SSE4.2 ones (PilotNet 2.5 s instead
-# of 0.5 s per frame); two vCPUs let the harness and the node run side by side
-export VCANVM_TCG_CPU=${VCANVM_TCG_CPU:-Nehalem}
-export VCANVM_SMP=${VCANVM_SMP:-2}
+# of 0.5 s per frame); two vCPUs let the harness and the node run side by side.
+# Only its boots get these (VCANVM_RT_TCG_CPU, VCANVM_RT_SMP): on two vCPUs
+# the SocketCAN tests saw kernel receive timestamps 0.2 ms out of order
+# across the emulated CPUs, so they keep the runner's defaults.
+rt_cpu=${VCANVM_RT_TCG_CPU:-Nehalem}
+rt_smp=${VCANVM_RT_SMP:-2}
 
 tests=()
 while [ $# -gt 0 ]; do
@@ -118,7 +121,7 @@ if [ ${#rt[@]} -gt 0 ]; then
   attempts=${VCANVM_RT_ATTEMPTS:-3}
   for ((i = 1; i <= attempts; i++)); do
     echo "[vm-tests] real-time HIL test, attempt $i of $attempts"
-    if vm_run "${rt[@]}"; then
+    if VCANVM_TCG_CPU=$rt_cpu VCANVM_SMP=$rt_smp vm_run "${rt[@]}"; then
       echo "[vm-tests] real-time HIL test passed on attempt $i of $attempts"
       break
     fi
