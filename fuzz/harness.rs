@@ -147,17 +147,9 @@ pub fn camera_raw(data: &[u8]) {
     let pixels = &rest[enc_len..];
     let Ok(mut slot) = PRE_RAW.lock() else { return };
     if slot.is_none() {
-        let params = PreprocessParams {
-            frame_width: 96,
-            frame_height: 64,
-            crop_top: 16,
-            crop_bottom: 48,
-            crop_left: 8,
-            crop_right: 88,
-            output_width: 40,
-            output_height: 8,
-            ..PreprocessParams::default()
-        };
+        // the camera_encoded geometry; the decoder settings do not matter
+        let d = PreprocessParams::default();
+        let params = camera_params(d.jpeg_decoder, d.jpeg_threads);
         match Preprocessor::new(&params) {
             Ok(p) => *slot = Some(p),
             Err(e) => panic!("fuzz set-up: {e}"),
