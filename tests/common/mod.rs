@@ -71,4 +71,3 @@ pub fn max_abs_diff(a: &[f32], b: &[f32]) -> (f32, usize) {
     }
     best
 }
-pub mod pacmod_loop;

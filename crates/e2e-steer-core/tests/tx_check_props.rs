@@ -14,10 +14,10 @@
 //! core crate (`crates/e2e-steer-core/tests/tx_check_upstream.rs`, feature
 //! `fault-injection`).
 
-use e2e_steer::can::{CanFrame, Endpoint, TimedFrame};
-use e2e_steer::node::{ControlCore, ControlCoreParams, ControlInput, Estimate, FrameId};
-use e2e_steer::pacmod::*;
-use e2e_steer::time::{MonoTime, RosTime};
+use e2e_steer_core::can::{CanFrame, Endpoint, TimedFrame};
+use e2e_steer_core::node::{ControlCore, ControlCoreParams, ControlInput, Estimate, FrameId};
+use e2e_steer_core::pacmod::*;
+use e2e_steer_core::time::{MonoTime, RosTime};
 use proptest::prelude::*;
 use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 

@@ -6,7 +6,7 @@
 
 mod common;
 use common::pacmod_loop::*;
-use e2e_steer::pacmod::*;
+use e2e_steer_core::pacmod::*;
 
 const PERIOD: u64 = 33 * MS;
 

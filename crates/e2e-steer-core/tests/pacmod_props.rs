@@ -6,8 +6,8 @@
 
 mod common;
 use common::pacmod_loop::*;
-use e2e_steer::can::CanFrame;
-use e2e_steer::pacmod::*;
+use e2e_steer_core::can::CanFrame;
+use e2e_steer_core::pacmod::*;
 use proptest::prelude::*;
 
 const PERIOD: u64 = 33 * MS;

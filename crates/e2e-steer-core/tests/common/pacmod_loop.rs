@@ -3,8 +3,8 @@
 
 #![allow(dead_code)]
 
-use e2e_steer::can::CanFrame;
-use e2e_steer::pacmod::*;
+use e2e_steer_core::can::CanFrame;
+use e2e_steer_core::pacmod::*;
 
 pub const MS: u64 = 1_000_000;
 pub const TICK_NS: u64 = 250_000;

@@ -1,0 +1,3 @@
+//! Shared helpers of the core crate's integration tests.
+
+pub mod pacmod_loop;
