@@ -7,12 +7,16 @@
 #   scripts/fuzz.sh [--seconds N] [--runs N] [TARGET...]
 #       every target (or those named), each for N seconds (default 60)
 #       or N executions (--runs), whichever comes first
+#   scripts/fuzz.sh --ci [--seconds N] [TARGET...]
+#       the short run of CI: instruments the project's own crates only and
+#       reuses every dependency of the `cargo test` build (below)
 #   scripts/fuzz.sh --build-only
 #   scripts/fuzz.sh --list
 #
-# CI (scripts/test.sh) runs `scripts/fuzz.sh --seconds 5`; the documented
-# long run is `scripts/fuzz.sh --seconds 1800 --runs 10000000`
-# (docs/reliability.md section 4).
+# CI (scripts/test.sh) runs `scripts/fuzz.sh --ci --seconds 5` after
+# `cargo test`; the documented long run is
+# `scripts/fuzz.sh --seconds 1800 --runs 10000000` (docs/reliability.md
+# section 4).
 #
 # Stable Rust, no cargo-fuzz: the build passes what `cargo fuzz build -s
 # none --dev` passes (SanitizerCoverage through -Cpasses/-Cllvm-args, both
@@ -23,12 +27,20 @@
 # scripts and proc macros. libfuzzer-sys builds libFuzzer with a C++
 # compiler (g++, scripts/setup-system.sh).
 #
+# --ci: the same flags on the project's crates alone (e2e-steer,
+# e2e-steer-core, the fuzz targets), through scripts/build-own-instrumented.sh
+# into target/fuzz-ci: a copy of the `cargo test` build whose dependencies
+# stay as they are (optimised, not instrumented, no debug assertions), so
+# the build is the project's crates only. libFuzzer is then guided by the
+# coverage of our code alone; a panic or overflow inside a dependency is
+# found by the full build only (an abort or a hang by both).
+#
 # Seeds: fuzz/seeds/<target>/ (tracked; fuzz/make_seeds.py writes them from
 # tests/data; crash inputs found are kept there as crash-<sha1>, replayed by
 # `cargo test --test fuzz_seeds`). The corpus grown by runs:
 # fuzz/corpus/<target>/; crash inputs: fuzz/artifacts/<target>/; logs:
 # fuzz/logs/ (none tracked). Reproduce a crash:
-#   fuzz/target/x86_64-unknown-linux-gnu/debug/<target> <input>
+#   fuzz/target/x86_64-unknown-linux-gnu/debug/<target> <input>   (--ci: target/fuzz-ci/debug/<target>)
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
@@ -37,6 +49,7 @@ seconds=60
 runs=""
 list=0
 build_only=0
+ci=0
 targets=()
 while [[ $# -gt 0 ]]; do
   case "$1" in
@@ -46,7 +59,8 @@ while [[ $# -gt 0 ]]; do
     --runs=*) runs="${1#*=}"; shift ;;
     --list) list=1; shift ;;
     --build-only) build_only=1; shift ;;
-    -h|--help) sed -n '2,31p' "$0"; exit 0 ;;
+    --ci) ci=1; shift ;;
+    -h|--help) sed -n '2,42p' "$0"; exit 0 ;;
     -*) echo "fuzz.sh: unknown option $1" >&2; exit 2 ;;
     *) targets+=("$1"); shift ;;
   esac
@@ -67,24 +81,35 @@ done
 command -v c++ >/dev/null || { echo "fuzz.sh: a C++ compiler is needed to build libFuzzer (apt-get install g++)" >&2; exit 1; }
 
 triple=x86_64-unknown-linux-gnu
-export RUSTFLAGS="--cfg fuzzing -Clink-dead-code -Cpasses=sancov-module \
+sancov="--cfg fuzzing -Clink-dead-code -Cpasses=sancov-module \
 -Cllvm-args=-sanitizer-coverage-level=4 \
 -Cllvm-args=-sanitizer-coverage-inline-8bit-counters \
 -Cllvm-args=-sanitizer-coverage-pc-table \
 -Cllvm-args=-sanitizer-coverage-trace-compares \
 -Cllvm-args=-sanitizer-coverage-stack-depth \
 -Cdebug-assertions -Coverflow-checks"
-export CARGO_TARGET_DIR="$root/fuzz/target"
 t0=$SECONDS
 mkdir -p fuzz/logs
-echo "fuzz.sh: building the fuzz targets (cargo build --target $triple, fuzz/Cargo.toml; log fuzz/logs/build.log)" >&2
-if ! nice cargo build --locked --manifest-path fuzz/Cargo.toml --target "$triple" --bins > fuzz/logs/build.log 2>&1; then
+if [[ $ci == 1 ]]; then
+  echo "fuzz.sh: building the fuzz targets, the project's crates instrumented (scripts/build-own-instrumented.sh target/fuzz-ci; log fuzz/logs/build.log)" >&2
+  bindir=$root/target/fuzz-ci/debug
+  # with e2e-steer and e2e-steer-core and a test target, cargo resolves the
+  # features as `cargo test` did (fuzz/tests/targets_built.rs), and the
+  # test crate stays plain (E2E_STEER_OWN_TESTS=0)
+  build=(env E2E_STEER_OWN_TESTS=0 scripts/build-own-instrumented.sh target/fuzz-ci "$sancov"
+    build --locked -p e2e-steer -p e2e-steer-core -p e2e-steer-fuzz --test targets_built)
+else
+  echo "fuzz.sh: building the fuzz targets, every crate instrumented (cargo build --target $triple -p e2e-steer-fuzz into fuzz/target; log fuzz/logs/build.log)" >&2
+  bindir=$root/fuzz/target/$triple/debug
+  build=(env RUSTFLAGS="$sancov" CARGO_TARGET_DIR="$root/fuzz/target" \
+    cargo build --locked -p e2e-steer-fuzz --target "$triple" --bins)
+fi
+if ! nice "${build[@]}" > fuzz/logs/build.log 2>&1; then
   tail -n 30 fuzz/logs/build.log >&2
   echo "fuzz.sh: the build failed (fuzz/logs/build.log)" >&2
   exit 1
 fi
 build_s=$((SECONDS - t0))
-bindir=$CARGO_TARGET_DIR/$triple/debug
 echo "fuzz.sh: build took ${build_s} s" >&2
 [[ $build_only == 1 ]] && exit 0
 

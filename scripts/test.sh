@@ -4,7 +4,8 @@
 # every test: unit and integration tests (against onnxruntime, OpenCV,
 # cantools, rosbags), the SocketCAN tests inside a qemu VM with vcan, and
 # the DDS interop tests, the live node end to end (scripts/node-e2e.sh) and
-# a 2-minute soak (scripts/soak.sh) inside a loopback-only network namespace.
+# a 2-minute soak (scripts/soak.sh) inside a loopback-only network namespace,
+# and a short run of every fuzz target (scripts/fuzz.sh --ci).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
@@ -36,6 +37,12 @@ step "the transmit check catches planted upstream bugs (core, feature fault-inje
 # --workspace keeps the workspace build's feature set for every dependency (with -p
 # e2e-steer-core alone, cargo resolves them anew and rebuilds most of them: 9 min)
 cargo test --locked --workspace --features e2e-steer-core/fault-injection --test tx_check_upstream
+
+step "short fuzz run: every libFuzzer target 5 s on its seeds (scripts/fuzz.sh --ci)"
+# the project's crates instrumented, every dependency reused from the cargo
+# test build above (target/fuzz-ci); the long run is in docs/reliability.md
+scripts/fuzz.sh --ci --seconds 5
+rm -rf "$root/target/fuzz-ci"
 
 step "training recordings, smoke scale (tools/train/make_sim_recordings.sh: synth drive -> rosbags -> dataset export)"
 rm -rf "$root/out/ci-sim"
