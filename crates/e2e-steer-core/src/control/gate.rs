@@ -182,6 +182,75 @@ mod tests {
         assert_eq!(g.rate_limited(), 1);
     }
 
+    #[test]
+    fn validate_takes_the_bounds_and_names_the_key() {
+        let ok = |a: f64, r: f64| {
+            GateParams {
+                max_angle_rad: a,
+                max_rate_rad_s: r,
+            }
+            .validate()
+            .map_err(|e| e.to_string())
+        };
+        assert_eq!(ok(11.0, 10.0), Ok(()));
+        assert_eq!(ok(1e-3, 1e-3), Ok(()));
+        assert!(GateParams::default().validate().is_ok());
+        for a in [0.0, -1.0, 11.001, f64::NAN, f64::INFINITY] {
+            let e = ok(a, 5.0).expect_err("angle out of range");
+            assert!(e.contains("max_angle_rad"), "{a}: {e}");
+        }
+        for r in [0.0, -1.0, 10.001, f64::NAN, f64::INFINITY] {
+            let e = ok(4.5, r).expect_err("rate out of range");
+            assert!(e.contains("max_rate_rad_s"), "{r}: {e}");
+        }
+    }
+
+    /// An angle within both limits passes unchanged and counts nothing;
+    /// each limit counts only when it changed the angle.
+    #[test]
+    fn counts_only_what_it_changed() {
+        let mut g = SafetyGate::new(GateParams {
+            max_angle_rad: 1.0,
+            max_rate_rad_s: 1.0,
+        });
+        assert_eq!(
+            g.step(0.5, 0),
+            GateOutcome::Accepted {
+                setpoint_rad: 0.5,
+                limited: false
+            }
+        );
+        // 0.1 s later: 0.1 rad of room, 0.05 asked
+        assert_eq!(
+            g.step(0.55, 100 * MS),
+            GateOutcome::Accepted {
+                setpoint_rad: 0.55,
+                limited: false
+            }
+        );
+        assert_eq!((g.clamped(), g.rate_limited()), (0, 0));
+        // clamped to 1.0, then rate-limited to 0.65
+        let y = accepted(g.step(5.0, 200 * MS));
+        assert!((y - 0.65).abs() < 1e-12, "{y}");
+        assert_eq!((g.clamped(), g.rate_limited()), (1, 1));
+        // within the rate again: not limited
+        let y = accepted(g.step(0.7, 300 * MS));
+        assert!((y - 0.7).abs() < 1e-12, "{y}");
+        assert_eq!((g.clamped(), g.rate_limited()), (1, 1));
+        assert_eq!(g.rejected_non_finite(), 0);
+        assert_eq!(
+            g.step(f64::NAN, 400 * MS),
+            GateOutcome::Rejected {
+                reason: RejectReason::NonFinite
+            }
+        );
+        assert_eq!(g.rejected_non_finite(), 1);
+        // a non-finite measured angle restarts without rate limiting
+        g.reset(f64::NAN, 500 * MS);
+        assert_eq!(accepted(g.step(-1.0, 500 * MS)), -1.0);
+        assert_eq!(g.rate_limited(), 1);
+    }
+
     proptest! {
         #[test]
         fn never_exceeds_clamp_or_rate(

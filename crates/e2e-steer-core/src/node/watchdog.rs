@@ -162,6 +162,107 @@ mod tests {
         assert_eq!(w.check(5000 * MS), None);
     }
 
+    /// Each timeout trips one nanosecond after it has fully elapsed, never
+    /// at it, and `next_deadline_ns` is that instant for whichever comes
+    /// first.
+    #[test]
+    fn each_timeout_trips_just_after_it_and_the_deadline_says_when() {
+        // camera first: 100 ms after the last frame
+        let mut w = Watchdog::new(100 * MS, 300 * MS).with_setpoint_timeout(200 * MS);
+        w.arm(1000 * MS);
+        w.frame_seen(1010 * MS);
+        w.estimate_seen(1020 * MS, 1010 * MS);
+        assert_eq!(w.next_deadline_ns(), Some(1110 * MS + 1));
+        assert_eq!(w.check(1110 * MS), None);
+        assert_eq!(
+            w.check(1110 * MS + 1),
+            Some(WatchdogTrip::CameraSilent {
+                since_ns: 1010 * MS
+            })
+        );
+        // setpoint first: 200 ms after the last estimate, frames coming
+        let mut w = Watchdog::new(500 * MS, 300 * MS).with_setpoint_timeout(200 * MS);
+        w.arm(1000 * MS);
+        w.estimate_seen(1020 * MS, 1010 * MS);
+        w.frame_seen(1150 * MS);
+        w.frame_admitted(1150 * MS);
+        assert_eq!(w.next_deadline_ns(), Some(1220 * MS + 1));
+        assert_eq!(w.check(1220 * MS), None);
+        assert_eq!(
+            w.check(1220 * MS + 1),
+            Some(WatchdogTrip::InferenceStalled {
+                since_ns: 1020 * MS
+            })
+        );
+        // stall first (no setpoint timeout): 300 ms after the last estimate
+        let mut w = Watchdog::new(500 * MS, 300 * MS);
+        w.arm(1000 * MS);
+        w.estimate_seen(1020 * MS, 1010 * MS);
+        w.frame_seen(1300 * MS);
+        assert_eq!(w.next_deadline_ns(), Some(1320 * MS + 1));
+        assert_eq!(w.check(1320 * MS), None);
+        assert_eq!(
+            w.check(1320 * MS + 1),
+            Some(WatchdogTrip::InferenceStalled {
+                since_ns: 1020 * MS
+            })
+        );
+        // nothing seen since arming: every timeout counts from the arming
+        let mut w = Watchdog::new(100 * MS, 50 * MS).with_setpoint_timeout(80 * MS);
+        assert_eq!(w.next_deadline_ns(), None, "disarmed");
+        w.arm(2000 * MS);
+        assert_eq!(w.next_deadline_ns(), Some(2050 * MS + 1));
+        assert_eq!(w.check(2050 * MS), None);
+        assert_eq!(
+            w.check(2050 * MS + 1),
+            Some(WatchdogTrip::InferenceStalled {
+                since_ns: 2000 * MS
+            })
+        );
+        // frames and estimates from before the arming do not count
+        let mut w = Watchdog::new(100 * MS, 300 * MS);
+        w.frame_seen(500 * MS);
+        w.estimate_seen(500 * MS, 490 * MS);
+        w.arm(2000 * MS);
+        assert_eq!(w.next_deadline_ns(), Some(2100 * MS + 1));
+        assert_eq!(w.check(2100 * MS), None);
+        assert_eq!(
+            w.check(2100 * MS + 1),
+            Some(WatchdogTrip::CameraSilent {
+                since_ns: 2000 * MS
+            })
+        );
+    }
+
+    /// Out-of-order reports keep the latest instant.
+    #[test]
+    fn the_latest_frame_and_estimate_count() {
+        let mut w = Watchdog::new(100 * MS, 300 * MS).with_setpoint_timeout(200 * MS);
+        w.arm(1000 * MS);
+        w.frame_seen(1050 * MS);
+        w.frame_seen(1040 * MS);
+        w.frame_admitted(1050 * MS);
+        w.frame_admitted(1040 * MS);
+        w.estimate_seen(1060 * MS, 1050 * MS);
+        w.estimate_seen(1055 * MS, 1040 * MS);
+        assert_eq!(w.check(1150 * MS), None);
+        assert_eq!(
+            w.check(1150 * MS + 1),
+            Some(WatchdogTrip::CameraSilent {
+                since_ns: 1050 * MS
+            })
+        );
+        // the admitted frame (1050) has its estimate: silence, not a stall
+        w.frame_seen(1255 * MS);
+        assert_eq!(w.check(1260 * MS), None);
+        assert_eq!(
+            w.check(1260 * MS + 1),
+            Some(WatchdogTrip::CameraSilent {
+                since_ns: 1255 * MS
+            })
+        );
+    }
+
     /// The setpoint's age (250 ms) reached before the camera timeout: a
     /// camera that sent nothing the inference loop would take is silent;
     /// one whose taken frames gave no estimate is an inference stall.

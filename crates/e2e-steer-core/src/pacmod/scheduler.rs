@@ -299,6 +299,24 @@ mod tests {
         assert_eq!(s.poll(t2), Some(CommandSlot::Accel));
     }
 
+    /// Deactivating another slot leaves a fresh setpoint first in line.
+    #[test]
+    fn a_fresh_setpoint_stays_first_when_another_slot_stops() {
+        let mut s = CommandScheduler::new(33 * MS, MS);
+        s.activate(CommandSlot::Accel, 0);
+        s.activate(CommandSlot::Brake, 0);
+        s.activate(CommandSlot::Steering, 10 * MS);
+        // at 20 ms accel (due 0) is the most overdue; the fresh steering
+        // setpoint still goes ahead of it
+        s.due_now(CommandSlot::Steering, 20 * MS);
+        s.deactivate(CommandSlot::Brake);
+        assert!(s.in_use(CommandSlot::Steering) && s.in_use(CommandSlot::Accel));
+        assert!(!s.in_use(CommandSlot::Brake));
+        assert_eq!(s.poll(20 * MS), Some(CommandSlot::Steering));
+        assert_eq!(s.poll(21 * MS), Some(CommandSlot::Accel));
+        assert_eq!(s.poll(22 * MS), None, "brake is not in use");
+    }
+
     /// How a simulated camera frame's setpoint comes: the latency is
     /// 6.0 .. 8.0 ms, or 10.0 .. 12.0 ms for every `slow_every`-th taken
     /// frame (0: never); the scheduler is told it comes 6 ms after the
