@@ -165,6 +165,8 @@ mod tests {
     #[test]
     fn queue_drops_oldest_when_full() {
         let mut q = EventQueue::default();
+        assert!(q.is_empty());
+        assert_eq!(q.pop(), None);
         for i in 0..(EventQueue::CAPACITY as u64 + 3) {
             q.push(PacmodEvent::EngageRejected {
                 t_ns: i,
@@ -173,9 +175,18 @@ mod tests {
         }
         assert_eq!(q.dropped(), 3);
         assert_eq!(q.len(), EventQueue::CAPACITY);
+        assert!(!q.is_empty());
         assert!(matches!(
             q.pop(),
             Some(PacmodEvent::EngageRejected { t_ns: 3, .. })
         ));
+        for t in 4..(EventQueue::CAPACITY as u64 + 3) {
+            assert!(matches!(
+                q.pop(),
+                Some(PacmodEvent::EngageRejected { t_ns, .. }) if t_ns == t
+            ));
+        }
+        assert!(q.is_empty());
+        assert_eq!(q.pop(), None);
     }
 }

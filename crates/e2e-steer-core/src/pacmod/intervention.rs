@@ -268,6 +268,50 @@ mod tests {
         );
     }
 
+    /// Accel and brake overrides: each pedal's own rising edge, while armed.
+    #[test]
+    fn pedal_overrides_are_edges_of_their_own_pedal() {
+        let mut d = InterventionDetector::new(2.0, 100 * MS, true);
+        let rpt = |over: bool| PedalRpt {
+            status: crate::pacmod::messages::SystemStatus {
+                override_active: over,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        assert_eq!(d.on_pedal(&rpt(false), true, true), None);
+        assert_eq!(
+            d.on_pedal(&rpt(true), true, true),
+            Some(InterventionCause::BrakeOverride)
+        );
+        assert_eq!(d.on_pedal(&rpt(true), true, true), None, "no new edge");
+        // the brake's latch is not the accelerator's
+        assert_eq!(
+            d.on_pedal(&rpt(true), false, true),
+            Some(InterventionCause::AccelOverride)
+        );
+        assert_eq!(d.on_pedal(&rpt(false), false, true), None);
+        assert_eq!(d.on_pedal(&rpt(true), false, false), None, "disarmed");
+        assert_eq!(
+            d.on_pedal(&rpt(true), false, true),
+            None,
+            "latched while disarmed"
+        );
+    }
+
+    /// `index` is the position in `ALL` and `as_str` the serialised name,
+    /// one per cause.
+    #[test]
+    fn causes_have_their_index_and_their_serialised_name() {
+        let mut names = std::collections::HashSet::new();
+        for (i, c) in InterventionCause::ALL.iter().enumerate() {
+            assert_eq!(c.index(), i);
+            let json = serde_json::to_string(c).expect("serialises");
+            assert_eq!(json, format!("\"{}\"", c.as_str()));
+            assert!(names.insert(c.as_str()));
+        }
+    }
+
     #[test]
     fn invalid_torque_is_ignored_and_counted() {
         let mut d = InterventionDetector::new(2.0, 0, true);
