@@ -80,7 +80,16 @@ fn step() -> impl Strategy<Value = Step> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig {
+        cases: 256,
+        // the regressions file beside this one (proptest's default looks
+        // for it through `file!()`, which is relative to the workspace,
+        // not to this package's directory where the test runs)
+        failure_persistence: Some(Box::new(proptest::test_runner::FileFailurePersistence::Direct(
+            "tests/tx_check_props.proptest-regressions"
+        ))),
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn random_frames_pass_only_inside_the_envelope(
@@ -189,96 +198,127 @@ fn event() -> impl Strategy<Value = Event> {
     ]
 }
 
+/// One run of the real node core against the simulated PACMod under
+/// `events` (each followed by a gap in ms); checks what reached the wire
+/// and returns it.
+fn run_core_case(
+    inference_hz: f64,
+    events: Vec<(Event, u64)>,
+) -> Result<Vec<(u64, CanFrame, bool)>, TestCaseError> {
+    let mut params = ControlCoreParams::default();
+    params.node.inference_rate_hz = inference_hz;
+    let mut core = ControlCore::new(&params, None, 0);
+    let mut sim = PacmodSim::new(SimParams::default(), 0);
+    let codec = Codec::new(DbcVersion::V3_4);
+    let period = (1e9 / inference_hz) as u64;
+    let (mut t, mut seq, mut angle) = (0u64, 0u64, 0.0f64);
+    let mut camera_until = 0u64;
+    let mut wire = Vec::new();
+    let mut next_event = 300 * MS;
+    let mut events = events.into_iter();
+    let mut pending: Option<(Event, u64)> = events.next();
+    while let Some((ev, gap_ms)) = pending.clone() {
+        t += STEP_NS;
+        if t >= next_event {
+            match ev {
+                Event::Setpoint(a) => angle = a,
+                Event::Engage => core.handle_input(ControlInput::Engage(true), t),
+                Event::Disengage => core.handle_input(ControlInput::Engage(false), t),
+                Event::Torque { raw, ms } => sim.apply_driver_torque(raw, ms * MS, t),
+                Event::Fault(f) => sim.inject_fault(f, t),
+                Event::ClearFaults => {
+                    for f in [
+                        SimFault::SteeringPacmodFault,
+                        SimFault::SystemFault,
+                        SimFault::SilenceSteeringReport,
+                        SimFault::SilenceAllReports,
+                    ] {
+                        sim.clear_fault(f, t);
+                    }
+                }
+                Event::CameraPause(ms) => camera_until = t + ms * MS,
+                Event::Nothing => {}
+            }
+            next_event = t + gap_ms * MS;
+            pending = events.next();
+        }
+        if t >= camera_until && t % (33 * MS) < STEP_NS {
+            core.handle_input(
+                ControlInput::FrameSeen {
+                    recv_ns: MonoTime::from_ns(t),
+                },
+                t,
+            );
+        }
+        if t >= camera_until && t % period < STEP_NS {
+            seq += 1;
+            let e = Estimate {
+                frame_seq: seq,
+                frame_stamp_ns: RosTime::from_ns(t - 9 * MS),
+                frame_recv_ns: MonoTime::from_ns(t - 9 * MS),
+                preprocessed_ns: MonoTime::from_ns(t - 5 * MS),
+                inferred_ns: MonoTime::from_ns(t - MS),
+                model_angle_rad: angle,
+                frame_id: FrameId::new("cam"),
+            };
+            core.handle_input(ControlInput::Estimate(e), t);
+        }
+        if core.next_deadline().is_some_and(|d| d <= t) {
+            core.handle_timeout(t);
+        }
+        while let Some(f) = core.poll_transmit(t) {
+            wire.push((t, f, core.state().is_armed()));
+            sim.handle_frame(&f, t);
+        }
+        while let Some(f) = sim.poll_transmit(t) {
+            core.handle_frame(&TimedFrame { t_ns: t, frame: f }, t);
+        }
+        while core.poll_output().is_some() {}
+    }
+    prop_assert_eq!(
+        core.tx_check().violations(),
+        0,
+        "refused: {:?}",
+        core.tx_check().last_violation()
+    );
+    prop_assert_eq!(core.tx_check().checked(), wire.len() as u64);
+    let mut last: Option<(u64, f64)> = None;
+    for (t, f, _) in &wire {
+        let Ok(Message::SteeringCmd(c)) = codec.decode(f) else {
+            prop_assert!(false, "{:?}", f);
+            unreachable!();
+        };
+        prop_assert!(c.position_rad.abs() <= 8.0 + 1e-3);
+        if c.flags.enable {
+            prop_assert!(c.position_rad.abs() <= 4.5 + 3e-3);
+            if let Some((t0, p0)) = last {
+                let dt = ((t - t0) as f64 * 1e-9).min(0.066);
+                prop_assert!((c.position_rad - p0).abs() <= 3.0 * dt + 3e-3);
+            }
+        }
+        last = Some((*t, c.position_rad));
+    }
+    Ok(wire)
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: CORE_CASES, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig {
+        cases: CORE_CASES,
+        // the regressions file beside this one (proptest's default looks
+        // for it through `file!()`, which is relative to the workspace,
+        // not to this package's directory where the test runs)
+        failure_persistence: Some(Box::new(proptest::test_runner::FileFailurePersistence::Direct(
+            "tests/tx_check_props.proptest-regressions"
+        ))),
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn the_real_node_core_is_never_refused(
         inference_hz in prop::sample::select(vec![12.0, 30.0]),
         events in proptest::collection::vec((event(), 20u64..400), 5..40),
     ) {
-        let mut params = ControlCoreParams::default();
-        params.node.inference_rate_hz = inference_hz;
-        let mut core = ControlCore::new(&params, None, 0);
-        let mut sim = PacmodSim::new(SimParams::default(), 0);
-        let codec = Codec::new(DbcVersion::V3_4);
-        let period = (1e9 / inference_hz) as u64;
-        let (mut t, mut seq, mut angle) = (0u64, 0u64, 0.0f64);
-        let mut camera_until = 0u64;
-        let mut wire = Vec::new();
-        let mut next_event = 300 * MS;
-        let mut events = events.into_iter();
-        let mut pending: Option<(Event, u64)> = events.next();
-        while let Some((ev, gap_ms)) = pending.clone() {
-            t += STEP_NS;
-            if t >= next_event {
-                match ev {
-                    Event::Setpoint(a) => angle = a,
-                    Event::Engage => core.handle_input(ControlInput::Engage(true), t),
-                    Event::Disengage => core.handle_input(ControlInput::Engage(false), t),
-                    Event::Torque { raw, ms } => sim.apply_driver_torque(raw, ms * MS, t),
-                    Event::Fault(f) => sim.inject_fault(f, t),
-                    Event::ClearFaults => {
-                        for f in [SimFault::SteeringPacmodFault, SimFault::SystemFault,
-                                  SimFault::SilenceSteeringReport, SimFault::SilenceAllReports] {
-                            sim.clear_fault(f, t);
-                        }
-                    }
-                    Event::CameraPause(ms) => camera_until = t + ms * MS,
-                    Event::Nothing => {}
-                }
-                next_event = t + gap_ms * MS;
-                pending = events.next();
-            }
-            if t >= camera_until && t % (33 * MS) < STEP_NS {
-                core.handle_input(ControlInput::FrameSeen { recv_ns: MonoTime::from_ns(t) }, t);
-            }
-            if t >= camera_until && t % period < STEP_NS {
-                seq += 1;
-                let e = Estimate {
-                    frame_seq: seq,
-                    frame_stamp_ns: RosTime::from_ns(t - 9 * MS),
-                    frame_recv_ns: MonoTime::from_ns(t - 9 * MS),
-                    preprocessed_ns: MonoTime::from_ns(t - 5 * MS),
-                    inferred_ns: MonoTime::from_ns(t - MS),
-                    model_angle_rad: angle,
-                    frame_id: FrameId::new("cam"),
-                };
-                core.handle_input(ControlInput::Estimate(e), t);
-            }
-            if core.next_deadline().is_some_and(|d| d <= t) {
-                core.handle_timeout(t);
-            }
-            while let Some(f) = core.poll_transmit(t) {
-                wire.push((t, f, core.state().is_armed()));
-                sim.handle_frame(&f, t);
-            }
-            while let Some(f) = sim.poll_transmit(t) {
-                core.handle_frame(&TimedFrame { t_ns: t, frame: f }, t);
-            }
-            while core.poll_output().is_some() {}
-        }
-        prop_assert_eq!(
-            core.tx_check().violations(), 0,
-            "refused: {:?}", core.tx_check().last_violation()
-        );
-        prop_assert_eq!(core.tx_check().checked(), wire.len() as u64);
-        let mut last: Option<(u64, f64)> = None;
-        for (t, f, _) in &wire {
-            let Ok(Message::SteeringCmd(c)) = codec.decode(f) else {
-                prop_assert!(false, "{:?}", f);
-                unreachable!();
-            };
-            prop_assert!(c.position_rad.abs() <= 8.0 + 1e-3);
-            if c.flags.enable {
-                prop_assert!(c.position_rad.abs() <= 4.5 + 3e-3);
-                if let Some((t0, p0)) = last {
-                    let dt = ((t - t0) as f64 * 1e-9).min(0.066);
-                    prop_assert!((c.position_rad - p0).abs() <= 3.0 * dt + 3e-3);
-                }
-            }
-            last = Some((*t, c.position_rad));
-        }
+        let wire = run_core_case(inference_hz, events)?;
         let enabled = wire.iter().filter(|(_, f, _)| f.data[0] & 1 == 1).count() as u64;
         ENABLED_FRAMES.fetch_add(enabled, Ordering::Relaxed);
         if enabled > 30 {
@@ -291,6 +331,60 @@ proptest! {
                 ENABLED_FRAMES.load(Ordering::Relaxed)
             );
             prop_assert!(engaged >= CORE_CASES / 4, "only {} cases engaged", engaged);
+        }
+    }
+}
+
+/// Found by the property above: the driver's torque left the wheel at
+/// -4.506 rad, 6 mrad past the gate's clamp, and the node engaged there
+/// (engaging starts where the wheel is). Engage is now refused with the
+/// wheel beyond the clamp (`EngageRejected::WheelOutOfRange`).
+#[test]
+fn no_engage_with_the_wheel_just_past_the_clamp() {
+    use Event::*;
+    let events = vec![
+        (Setpoint(0.0), 20),
+        (Setpoint(-4.682638837507359), 20),
+        (Engage, 181),
+        (Setpoint(-11.0), 245),
+        (ClearFaults, 343),
+        (Engage, 226),
+        (ClearFaults, 203),
+        (Setpoint(-5.229472092887819), 277),
+        (
+            Torque {
+                raw: -7.753614357715257,
+                ms: 152,
+            },
+            80,
+        ),
+        (ClearFaults, 278),
+        (Setpoint(-4.5), 307),
+        (Engage, 20),
+        (Setpoint(0.0), 30),
+    ];
+    if let Err(e) = run_core_case(12.0, events) {
+        panic!("{e}");
+    }
+}
+
+/// The wheel turned far (2 s of driver torque, to about -7.8 rad): before
+/// the engage check, the node engaged there and its own slewing frames
+/// were refused by the transmit check (`PositionOutOfRange`); now engage
+/// is refused until the wheel is back within the clamp.
+#[test]
+fn no_engage_with_the_wheel_far_past_the_clamp() {
+    use Event::*;
+    for ms in [300u64, 1000, 2000] {
+        let events = vec![
+            (Setpoint(-4.5), 20),
+            (Torque { raw: -7.9, ms }, ms + 3000),
+            (Engage, 1500),
+            (Nothing, 20),
+        ];
+        match run_core_case(30.0, events) {
+            Ok(wire) => assert!(!wire.is_empty()),
+            Err(e) => panic!("torque {ms} ms: {e}"),
         }
     }
 }

@@ -273,7 +273,8 @@ impl ControlCore {
         let speed_period_ns = params.pacmod.command_period_ms.max(1) * 1_000_000;
         let longitudinal = speed.is_some();
         Self {
-            pacmod: PacmodController::new(params.pacmod.clone(), now_ns),
+            pacmod: PacmodController::new(params.pacmod.clone(), now_ns)
+                .with_engage_max_angle(params.control.gate.max_angle_rad),
             speed,
             speed_period_ns,
             next_speed_tick_ns: now_ns,

@@ -61,6 +61,8 @@ const STEP_DONE: u8 = 2;
 #[derive(Clone, Debug)]
 pub struct PacmodController {
     params: PacmodParams,
+    /// Engage only with the wheel within this (see `with_engage_max_angle`).
+    engage_max_angle_rad: f64,
     codec: Codec,
     period_ns: u64,
     report_timeout_ns: u64,
@@ -150,8 +152,20 @@ impl PacmodController {
             stats: EncodeStats::default(),
             #[cfg(feature = "fault-injection")]
             fault: None,
+            engage_max_angle_rad: params.max_steering_wheel_angle_rad,
             params,
         }
+    }
+
+    /// Refuses to engage while the measured wheel angle is beyond
+    /// `max_rad` (`EngageRejected::WheelOutOfRange`); the node core passes
+    /// the safety gate's clamp. Engaging starts from where the wheel is
+    /// and slews towards the setpoint, so a wheel the driver left beyond
+    /// what the node may command would give enabled frames outside it,
+    /// which the transmit check refuses. Default: the PACMod clamp.
+    pub fn with_engage_max_angle(mut self, max_rad: f64) -> Self {
+        self.engage_max_angle_rad = max_rad.abs().min(self.params.max_steering_wheel_angle_rad);
+        self
     }
 
     /// Plants a bug (tests of the transmit check only).
@@ -658,6 +672,12 @@ impl PacmodController {
         if self.detector.driver_active() {
             return Err(EngageRejected::DriverActive);
         }
+        // (a missing steering report is ReportsMissing above)
+        if let Some(m) = self.measured_angle_rad() {
+            if !(m.abs() <= self.engage_max_angle_rad) {
+                return Err(EngageRejected::WheelOutOfRange);
+            }
+        }
         Ok(())
     }
 
@@ -857,6 +877,42 @@ mod tests {
 
     fn report(c: &Codec, m: Message) -> CanFrame {
         c.encode(&m, &mut EncodeStats::default())
+    }
+
+    /// With the wheel beyond the engage limit (the gate's clamp, 4.5 rad)
+    /// engage is refused; within it, it goes ahead.
+    #[test]
+    fn engage_is_refused_with_the_wheel_beyond_the_clamp() {
+        let mut ctl = PacmodController::new(PacmodParams::default(), 0).with_engage_max_angle(4.5);
+        let c = ctl.codec();
+        let mut t = MS;
+        for (wheel_rad, expect) in [
+            (-4.506, Some(EngageRejected::WheelOutOfRange)),
+            (7.5, Some(EngageRejected::WheelOutOfRange)),
+            (4.5, None),
+        ] {
+            ctl.handle_frame(&report(&c, Message::GlobalRpt(GlobalRpt::default())), t);
+            let rpt = SteeringRpt {
+                output_value_rad: wheel_rad,
+                ..Default::default()
+            };
+            ctl.handle_frame(&report(&c, Message::SteeringRpt(rpt)), t);
+            ctl.set_steering_setpoint(0.0, t);
+            ctl.request_engage(t);
+            let got = match ctl.poll_event() {
+                Some(PacmodEvent::EngageRejected { cause, .. }) => Some(cause),
+                _ => None,
+            };
+            assert_eq!(got, expect, "wheel at {wheel_rad}");
+            t += MS;
+        }
+        assert_eq!(ctl.state(), EngagementState::Engaging);
+        // the default limit is the PACMod clamp
+        let ctl = PacmodController::new(PacmodParams::default(), 0);
+        assert_eq!(
+            ctl.engage_max_angle_rad,
+            PacmodParams::default().max_steering_wheel_angle_rad
+        );
     }
 
     #[test]

@@ -83,6 +83,9 @@ pub enum EngageRejected {
     FaultActive(ReportSource),
     NoFreshSetpoint,
     DriverActive,
+    /// The wheel is beyond the angle the node may command (the safety
+    /// gate's clamp): the driver brings it back first.
+    WheelOutOfRange,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
