@@ -268,6 +268,33 @@ mod tests {
         );
     }
 
+    /// The driver is on the wheel while the torque is over the threshold or
+    /// USER_INTERACTION is set (either alone), and quiet from the first
+    /// report with neither.
+    #[test]
+    fn driver_active_on_torque_or_interaction_and_quiet_since_the_first_quiet_report() {
+        let mut d = InterventionDetector::new(2.0, 100 * MS, true);
+        assert!(!d.driver_active());
+        assert_eq!(d.quiet_since_ns(), Some(0));
+        d.on_aux(&aux(2.5, false), 10 * MS, false);
+        assert!(d.driver_active(), "torque alone");
+        assert_eq!(d.quiet_since_ns(), None);
+        d.on_aux(&aux(0.5, false), 20 * MS, false);
+        assert!(!d.driver_active());
+        assert_eq!(d.quiet_since_ns(), Some(20 * MS));
+        d.on_aux(&aux(0.1, false), 30 * MS, false);
+        assert_eq!(
+            d.quiet_since_ns(),
+            Some(20 * MS),
+            "since the first quiet report"
+        );
+        d.on_aux(&aux(0.0, true), 40 * MS, false);
+        assert!(d.driver_active(), "interaction alone");
+        d.on_aux(&aux(0.0, false), 55 * MS, false);
+        assert_eq!(d.quiet_since_ns(), Some(55 * MS));
+        assert_eq!(d.last_raw_torque(), 0.0);
+    }
+
     /// Accel and brake overrides: each pedal's own rising edge, while armed.
     #[test]
     fn pedal_overrides_are_edges_of_their_own_pedal() {
