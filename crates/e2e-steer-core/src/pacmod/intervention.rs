@@ -346,5 +346,10 @@ mod tests {
         a.raw_torque_valid = false;
         assert_eq!(d.on_aux(&a, 0, true), None);
         assert_eq!(d.torque_invalid_samples(), 1);
+        // a non-finite torque is invalid too; a valid one is not counted
+        assert_eq!(d.on_aux(&aux(f64::NAN, false), MS, true), None);
+        assert_eq!(d.on_aux(&aux(0.5, false), 2 * MS, true), None);
+        assert_eq!(d.torque_invalid_samples(), 2);
+        assert_eq!(d.last_raw_torque(), 0.5);
     }
 }

@@ -267,6 +267,48 @@ mod tests {
         assert_eq!(m.tick(t + 2 * MS, 0.0).raw_target_m_s, 8.0);
     }
 
+    /// The pose timeout (and the no-pose timeout from the first tick) is
+    /// lost one nanosecond after it has fully elapsed, never at it.
+    #[test]
+    fn pose_timeouts_trip_just_after_they_elapse() {
+        let mut m = OffRoute::new(limits());
+        m.on_lookup(Ok(6.0), 100 * MS);
+        assert_eq!(m.tick(600 * MS, 6.0).phase, RoutePhase::OnRoute);
+        assert!(matches!(
+            m.tick(600 * MS + 1, 6.0).phase,
+            RoutePhase::Holding {
+                reason: LostReason::PoseTimeout { age_ns },
+                ..
+            } if age_ns == 500 * MS + 1
+        ));
+        let mut m = OffRoute::new(limits());
+        // (moving, so that the ramp from 0 is not at once a standstill)
+        assert_eq!(m.tick(50 * MS, 5.0).phase, RoutePhase::Acquiring);
+        assert_eq!(m.tick(550 * MS, 5.0).phase, RoutePhase::Acquiring);
+        assert!(matches!(
+            m.tick(550 * MS + 1, 5.0).phase,
+            RoutePhase::RampingDown {
+                reason: LostReason::NoPose,
+                ..
+            }
+        ));
+    }
+
+    #[test]
+    fn lost_reasons_read_as_sentences() {
+        let far = LostReason::TooFar {
+            distance_m: 12.34,
+            max_distance_m: 10.0,
+        };
+        assert_eq!(
+            far.to_string(),
+            "nearest expert point 12.3 m away (accepted up to 10.0 m)"
+        );
+        let t = LostReason::PoseTimeout { age_ns: 1_250 * MS };
+        assert_eq!(t.to_string(), "no pose for 1.25 s");
+        assert_eq!(LostReason::NoPose.to_string(), "no pose received");
+    }
+
     #[test]
     fn reacquiring_during_hold_resumes_and_pose_timeout_loses_route() {
         let mut m = OffRoute::new(limits());
