@@ -294,6 +294,34 @@ mod tests {
         ));
     }
 
+    /// A car that never comes to a standstill is disengaged the stop
+    /// timeout after the ramp's end (8 m/s at 2 m/s^2: 4 s after the 2 s
+    /// hold), not at the standstill.
+    #[test]
+    fn a_car_that_does_not_stop_is_disengaged_after_the_stop_timeout() {
+        let mut m = OffRoute::new(OffRouteLimits {
+            ramp_decel_m_s2: 2.0,
+            ..limits()
+        });
+        m.on_lookup(Ok(8.0), 0);
+        let far = LostReason::TooFar {
+            distance_m: 40.0,
+            max_distance_m: 10.0,
+        };
+        let mut t = 0;
+        let mut disengaged_at = None;
+        while t < 20_000 * MS && disengaged_at.is_none() {
+            t += 10 * MS;
+            m.on_lookup(Err(far), t);
+            if let Some(OffRouteAction::Disengage { .. }) = m.tick(t, 3.0).action {
+                disengaged_at = Some(t);
+            }
+        }
+        // hold until 2.01 s, ramp to 0 by 6.01 s, stop timeout 5 s
+        let at = disengaged_at.expect("never disengaged");
+        assert!((11_000 * MS..11_050 * MS).contains(&at), "{at}");
+    }
+
     #[test]
     fn lost_reasons_read_as_sentences() {
         let far = LostReason::TooFar {
