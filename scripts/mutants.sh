@@ -8,7 +8,9 @@
 # -j N: N shards at once (cargo-mutants --shard k/N, each in its own copy).
 # -o DIR: output under DIR instead of out/mutants.
 # Tests: the core crate's unit tests and its integration tests pacmod_props,
-# pacmod_loop and tx_check_props. Output: out/mutants/<group>/mutants.out/
+# pacmod_loop, tx_check_props and tx_check_upstream (feature
+# fault-injection). Mutants run in random order (--shuffle), so a run cut
+# short is a random sample. Output: out/mutants/<group>/mutants.out/
 # (caught.txt, missed.txt, unviable.txt, timeout.txt, outcomes.json; groups
 # scheduler and rest, below) and a summary with the score,
 # caught / (caught + missed). Needs cargo-mutants (`cargo install --locked
@@ -51,8 +53,10 @@ command -v cargo-mutants >/dev/null || {
   echo "mutants.sh: cargo-mutants not found (cargo install --locked cargo-mutants)" >&2
   exit 1
 }
-tests=(--cargo-test-arg=--lib)
-for t in pacmod_props pacmod_loop tx_check_props; do tests+=("--cargo-test-arg=--test=$t"); done
+# with the feature fault-injection: the planted upstream bugs of the
+# transmit check's tests (tx_check_upstream) are code of the controller too
+tests=(--features fault-injection --cargo-test-arg=--lib)
+for t in pacmod_props pacmod_loop tx_check_props tx_check_upstream; do tests+=("--cargo-test-arg=--test=$t"); done
 # The three scheduler tests that simulate 60 s in 0.1 ms steps take 10 s at
 # opt-level 0 and drive CommandScheduler alone: the mutants of the other
 # files run without them (they cannot fail there), scheduler.rs with them.
@@ -95,7 +99,7 @@ run_group() { # group name, then cargo-mutants file args and test args
     (
       cd "$dir/tree"
       nice cargo mutants -p e2e-steer-core --in-place \
-        --shard "$k/$jobs" \
+        --shard "$k/$jobs" --shuffle \
         --output "$root/$dir" \
         --cargo-arg=--locked \
         "--cargo-arg=--config=profile.dev.package.e2e-steer-core.opt-level=0" \

@@ -955,6 +955,8 @@ mod tests {
             (cmd.position_rad + 0.7).abs() < 1e-9,
             "disengaged: command = measured"
         );
+        assert!((ctl.commanded_position_rad() - cmd.position_rad).abs() < 1e-9);
+        assert_eq!(ctl.params(), &PacmodParams::default());
         ctl.set_steering_setpoint(f64::NAN, 4 * MS);
         assert_eq!(ctl.counters().setpoints_rejected, 1);
         ctl.set_steering_setpoint(0.1, 4 * MS);
