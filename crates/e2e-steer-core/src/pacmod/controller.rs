@@ -674,7 +674,7 @@ impl PacmodController {
         }
         // (a missing steering report is ReportsMissing above)
         if let Some(m) = self.measured_angle_rad() {
-            if !(m.abs() <= self.engage_max_angle_rad) {
+            if m.is_nan() || m.abs() > self.engage_max_angle_rad {
                 return Err(EngageRejected::WheelOutOfRange);
             }
         }
