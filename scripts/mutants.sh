@@ -44,7 +44,7 @@ while [[ $# -gt 0 ]]; do
     -f|--file) chosen+=("$2"); shift 2 ;;
     -o|--out) out_base="$2"; shift 2 ;;
     --) shift; extra=("$@"); break ;;
-    -h|--help) sed -n '2,22p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,20p' "$0"; exit 0 ;;
     *) echo "mutants.sh: unknown argument $1" >&2; exit 2 ;;
   esac
 done
