@@ -915,6 +915,64 @@ mod tests {
         );
     }
 
+    /// With speed control, engaged only once every report (global,
+    /// steering, accel and brake) received after the enable frame shows
+    /// its system enabled.
+    #[test]
+    fn with_speed_control_every_pedal_must_report_enabled() {
+        for (accel_on, brake_on) in [(false, true), (true, false), (true, true)] {
+            let mut ctl = PacmodController::new(PacmodParams::default(), 0);
+            let c = ctl.codec();
+            let feed = |ctl: &mut PacmodController, t: u64, on: bool, accel: bool, brake: bool| {
+                let status = |enabled: bool| SystemStatus {
+                    enabled,
+                    ..Default::default()
+                };
+                let g = GlobalRpt {
+                    system_enabled: on,
+                    ..Default::default()
+                };
+                let s = SteeringRpt {
+                    status: status(on),
+                    ..Default::default()
+                };
+                let a = PedalRpt {
+                    status: status(accel),
+                    ..Default::default()
+                };
+                let b = PedalRpt {
+                    status: status(brake),
+                    ..Default::default()
+                };
+                for m in [
+                    Message::GlobalRpt(g),
+                    Message::SteeringRpt(s),
+                    Message::AccelRpt(a),
+                    Message::BrakeRpt(b),
+                ] {
+                    ctl.handle_frame(&report(&c, m), t);
+                }
+            };
+            feed(&mut ctl, MS, false, false, false);
+            ctl.set_steering_setpoint(0.0, MS);
+            ctl.set_longitudinal(0.0, 0.0, MS);
+            ctl.request_engage(MS);
+            assert_eq!(ctl.state(), EngagementState::Engaging);
+            let mut t = MS;
+            while t < 200 * MS {
+                t += MS;
+                while ctl.poll_transmit(t).is_some() {}
+                feed(&mut ctl, t, t > 100 * MS, accel_on, brake_on);
+            }
+            let expect = if accel_on && brake_on {
+                EngagementState::Engaged
+            } else {
+                EngagementState::Engaging
+            };
+            assert_eq!(ctl.state(), expect, "accel {accel_on}, brake {brake_on}");
+        }
+    }
+
     #[test]
     fn engage_is_rejected_with_a_cause_and_frames_stay_disabled() {
         let mut ctl = PacmodController::new(PacmodParams::default(), 0);
