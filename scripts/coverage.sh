@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Line coverage of the safety code (docs/reliability.md section 5): the
-# files mutation testing covers (scripts/mutants.sh), by the core crate's
+# files mutation testing covers (scripts/safety-code.list), by the core crate's
 # unit tests and the integration tests that drive that code.
 #
 #   scripts/coverage.sh            report per file (and a total)
@@ -18,16 +18,7 @@ cd "$root"
 show=""
 if [[ "${1:-}" == "--show" ]]; then show=${2:?--show needs a file}; fi
 
-files=(
-  crates/e2e-steer-core/src/pacmod/engagement.rs
-  crates/e2e-steer-core/src/pacmod/scheduler.rs
-  crates/e2e-steer-core/src/pacmod/intervention.rs
-  crates/e2e-steer-core/src/pacmod/controller.rs
-  crates/e2e-steer-core/src/pacmod/tx_check.rs
-  crates/e2e-steer-core/src/control/gate.rs
-  crates/e2e-steer-core/src/node/watchdog.rs
-  crates/e2e-steer-core/src/speed/offroute.rs
-)
+mapfile -t files < <(grep -v '^#' "$root/scripts/safety-code.list")
 # the integration tests that drive this code through the node core
 itests=(pacmod_props node_core pacmod_loop tx_check_props speed_offroute fault_matrix)
 

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Mutation testing of the safety code with cargo-mutants (docs/reliability.md
-# section 5): every mutant of the files below, each tested by the core
-# crate's unit tests (the tests beside the code).
+# section 5): every mutant of the files in scripts/safety-code.list, each
+# tested by the core crate's unit tests (the tests beside the code).
 #
 #   scripts/mutants.sh [--list] [-j N] [-o DIR] [-f FILE]... [-- CARGO-MUTANTS ARGS]
 #
@@ -22,16 +22,7 @@ set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
 
-files=(
-  crates/e2e-steer-core/src/pacmod/engagement.rs
-  crates/e2e-steer-core/src/pacmod/scheduler.rs
-  crates/e2e-steer-core/src/pacmod/intervention.rs
-  crates/e2e-steer-core/src/pacmod/controller.rs
-  crates/e2e-steer-core/src/pacmod/tx_check.rs
-  crates/e2e-steer-core/src/control/gate.rs
-  crates/e2e-steer-core/src/node/watchdog.rs
-  crates/e2e-steer-core/src/speed/offroute.rs
-)
+mapfile -t files < <(grep -v '^#' "$root/scripts/safety-code.list")
 jobs=1
 out_base=out/mutants
 list=0
