@@ -5,7 +5,7 @@
 use super::*;
 use crate::pacmod::{
     Codec, CommandFlags, DbcVersion, EncodeStats, GlobalRpt, Message, PacmodParams, PedalCmd,
-    SteeringCmd, SteeringRpt, SystemStatus,
+    PedalRpt, SteeringCmd, SteeringRpt, SystemStatus,
 };
 
 const MS: u64 = 1_000_000;
@@ -382,6 +382,72 @@ fn the_replacement_is_the_disengage_and_passes() {
             assert!((cmd.rotation_rate_rad_s - 3.0).abs() < 1e-9);
         } else {
             assert_eq!(r, CanFrame::new(0x100, [0; 8]));
+        }
+    }
+}
+
+/// An accel or brake report's override or fault stops enabled frames of
+/// that pedal's command; a clean one lets them and the steering go on.
+#[test]
+fn pedal_reports_stop_their_own_command() {
+    for brake in [false, true] {
+        for (override_active, fault) in [(true, false), (false, true), (false, false)] {
+            let mut c = check(true);
+            engaged(&mut c, 0);
+            assert_eq!(
+                c.check(&pedal(brake, false, true, 0.0), true, 2 * MS),
+                Ok(())
+            );
+            assert_eq!(
+                c.check(&pedal(brake, true, false, 0.1), true, 3 * MS),
+                Ok(())
+            );
+            let rpt = PedalRpt {
+                status: SystemStatus {
+                    enabled: true,
+                    override_active,
+                    pacmod_fault: fault,
+                    ..Default::default()
+                },
+                ..Default::default()
+            };
+            c.on_rx(
+                &enc(if brake {
+                    Message::BrakeRpt(rpt)
+                } else {
+                    Message::AccelRpt(rpt)
+                }),
+                100 * MS,
+            );
+            let r = c.check(&pedal(brake, true, false, 0.1), true, 101 * MS);
+            let report = if brake {
+                TxReport::Brake
+            } else {
+                TxReport::Accel
+            };
+            let what = format!("brake {brake}, override {override_active}, fault {fault}");
+            match (override_active, fault) {
+                (true, _) => assert_eq!(
+                    r,
+                    Err(TxViolation::EnableDuringOverride {
+                        id: if brake { 0x104 } else { 0x100 },
+                        report
+                    }),
+                    "{what}"
+                ),
+                (_, true) => assert_eq!(
+                    r,
+                    Err(TxViolation::EnableDuringFault {
+                        id: if brake { 0x104 } else { 0x100 },
+                        report
+                    }),
+                    "{what}"
+                ),
+                _ => {
+                    assert_eq!(r, Ok(()), "{what}");
+                    assert_eq!(c.check(&steer(true, false, 0.0), true, 102 * MS), Ok(()));
+                }
+            }
         }
     }
 }
