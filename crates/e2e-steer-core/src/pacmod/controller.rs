@@ -915,6 +915,56 @@ mod tests {
         );
     }
 
+    /// GLOBAL_RPT and STEERING_RPT with the systems `on`, and with
+    /// `pedals` the ACCEL_RPT and BRAKE_RPT enabled or not.
+    fn feed(ctl: &mut PacmodController, t: u64, on: bool, pedals: Option<(bool, bool)>) {
+        let c = ctl.codec();
+        let status = |enabled: bool| SystemStatus {
+            enabled,
+            ..Default::default()
+        };
+        let mut msgs = vec![
+            Message::GlobalRpt(GlobalRpt {
+                system_enabled: on,
+                ..Default::default()
+            }),
+            Message::SteeringRpt(SteeringRpt {
+                status: status(on),
+                ..Default::default()
+            }),
+        ];
+        if let Some((accel, brake)) = pedals {
+            let pedal = |on| PedalRpt {
+                status: status(on),
+                ..Default::default()
+            };
+            msgs.push(Message::AccelRpt(pedal(accel)));
+            msgs.push(Message::BrakeRpt(pedal(brake)));
+        }
+        for m in msgs {
+            ctl.handle_frame(&report(&c, m), t);
+        }
+    }
+
+    /// Engages (the PACMod reports enabled from 100 ms on) and runs to
+    /// 200 ms; returns the time.
+    fn engage(ctl: &mut PacmodController, pedals: Option<(bool, bool)>) -> u64 {
+        feed(ctl, MS, false, pedals.map(|_| (false, false)));
+        ctl.set_steering_setpoint(0.0, MS);
+        if pedals.is_some() {
+            ctl.set_longitudinal(0.0, 0.0, MS);
+        }
+        ctl.request_engage(MS);
+        assert_eq!(ctl.state(), EngagementState::Engaging);
+        let mut t = MS;
+        while t < 200 * MS {
+            t += MS;
+            while ctl.poll_transmit(t).is_some() {}
+            feed(ctl, t, t > 100 * MS, pedals);
+        }
+        t
+    }
+
     /// With speed control, engaged only once every report (global,
     /// steering, accel and brake) received after the enable frame shows
     /// its system enabled.
@@ -922,48 +972,7 @@ mod tests {
     fn with_speed_control_every_pedal_must_report_enabled() {
         for (accel_on, brake_on) in [(false, true), (true, false), (true, true)] {
             let mut ctl = PacmodController::new(PacmodParams::default(), 0);
-            let c = ctl.codec();
-            let feed = |ctl: &mut PacmodController, t: u64, on: bool, accel: bool, brake: bool| {
-                let status = |enabled: bool| SystemStatus {
-                    enabled,
-                    ..Default::default()
-                };
-                let g = GlobalRpt {
-                    system_enabled: on,
-                    ..Default::default()
-                };
-                let s = SteeringRpt {
-                    status: status(on),
-                    ..Default::default()
-                };
-                let a = PedalRpt {
-                    status: status(accel),
-                    ..Default::default()
-                };
-                let b = PedalRpt {
-                    status: status(brake),
-                    ..Default::default()
-                };
-                for m in [
-                    Message::GlobalRpt(g),
-                    Message::SteeringRpt(s),
-                    Message::AccelRpt(a),
-                    Message::BrakeRpt(b),
-                ] {
-                    ctl.handle_frame(&report(&c, m), t);
-                }
-            };
-            feed(&mut ctl, MS, false, false, false);
-            ctl.set_steering_setpoint(0.0, MS);
-            ctl.set_longitudinal(0.0, 0.0, MS);
-            ctl.request_engage(MS);
-            assert_eq!(ctl.state(), EngagementState::Engaging);
-            let mut t = MS;
-            while t < 200 * MS {
-                t += MS;
-                while ctl.poll_transmit(t).is_some() {}
-                feed(&mut ctl, t, t > 100 * MS, accel_on, brake_on);
-            }
+            engage(&mut ctl, Some((accel_on, brake_on)));
             let expect = if accel_on && brake_on {
                 EngagementState::Engaged
             } else {
@@ -971,6 +980,39 @@ mod tests {
             };
             assert_eq!(ctl.state(), expect, "accel {accel_on}, brake {brake_on}");
         }
+    }
+
+    /// A torque intervention's record keeps the largest torque (in
+    /// magnitude, with its sign) of the 50 ms after detection.
+    #[test]
+    fn the_intervention_record_keeps_the_largest_torque() {
+        let mut ctl = PacmodController::new(PacmodParams::default(), 0);
+        let c = ctl.codec();
+        let mut t = engage(&mut ctl, None);
+        assert_eq!(ctl.state(), EngagementState::Engaged);
+        while ctl.poll_event().is_some() {}
+        let aux = |raw_torque: f64| SteeringAuxRpt {
+            raw_torque,
+            raw_torque_valid: true,
+            ..Default::default()
+        };
+        // 3.0 for 100 ms (threshold 2.0, duration 100 ms), then -4.5 and 2.5
+        for torque in [3.0; 11].into_iter().chain([-4.5, 2.5]) {
+            feed(&mut ctl, t, true, None);
+            ctl.set_steering_setpoint(0.0, t);
+            ctl.handle_frame(&report(&c, Message::SteeringAuxRpt(aux(torque))), t);
+            t += 10 * MS;
+        }
+        assert_eq!(ctl.state(), EngagementState::Overridden);
+        ctl.finish_intervention();
+        let rec = std::iter::from_fn(|| ctl.poll_event())
+            .find_map(|e| match e {
+                PacmodEvent::Intervention(r) => Some(r),
+                _ => None,
+            })
+            .expect("an intervention record");
+        assert_eq!(rec.cause, InterventionCause::Torque);
+        assert!((rec.raw_torque + 4.5).abs() < 1e-9, "{}", rec.raw_torque);
     }
 
     #[test]
