@@ -982,6 +982,30 @@ mod tests {
         }
     }
 
+    /// The disengage is on the wire once disarmed and every command in
+    /// use went out with ENABLE=0 since; never while engaged.
+    #[test]
+    fn the_disengage_is_on_the_wire_after_the_disabled_frames() {
+        for pedals in [None, Some((true, true))] {
+            let mut ctl = PacmodController::new(PacmodParams::default(), 0);
+            let mut t = engage(&mut ctl, pedals);
+            assert_eq!(ctl.state(), EngagementState::Engaged);
+            assert!(!ctl.disengage_on_wire());
+            ctl.request_disengage(DisengageRequest::Operator, t);
+            assert!(!ctl.disengage_on_wire(), "nothing sent yet");
+            let mut sent = 0;
+            while !ctl.disengage_on_wire() && t < 400 * MS {
+                t += MS;
+                while ctl.poll_transmit(t).is_some() {
+                    sent += 1;
+                }
+            }
+            assert!(ctl.disengage_on_wire(), "{pedals:?}");
+            let commands = if pedals.is_some() { 3 } else { 1 };
+            assert_eq!(sent, commands, "{pedals:?}: one disabled frame per command");
+        }
+    }
+
     /// A torque intervention's record keeps the largest torque (in
     /// magnitude, with its sign) of the 50 ms after detection.
     #[test]
