@@ -1080,6 +1080,10 @@ mod tests {
             "disengaged: command = measured"
         );
         assert!((ctl.commanded_position_rad() - cmd.position_rad).abs() < 1e-9);
+        assert_eq!(ctl.counters().rx_reports, 2);
+        ctl.handle_frame(&f, 3 * MS);
+        assert_eq!(ctl.counters().rx_ignored, 1, "a command is not a report");
+        assert_eq!(ctl.counters().rx_reports, 2);
         assert_eq!(ctl.params(), &PacmodParams::default());
         ctl.set_steering_setpoint(f64::NAN, 4 * MS);
         assert_eq!(ctl.counters().setpoints_rejected, 1);

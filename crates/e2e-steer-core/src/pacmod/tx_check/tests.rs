@@ -214,6 +214,14 @@ fn position_range_step_and_rotation_rate() {
         c.check(&steer(true, false, 0.5), true, 1000 * MS),
         Err(TxViolation::PositionStep { .. })
     ));
+    // ... and two periods it does count: 0.19 of 0.198 rad after 1 s
+    let mut c = check(false);
+    engaged(&mut c, 0);
+    assert_eq!(c.check(&steer(true, false, 0.19), true, 1000 * MS), Ok(()));
+    // within two periods, the whole gap: 50 ms, 0.15 rad
+    let mut c = check(false);
+    engaged(&mut c, 0);
+    assert_eq!(c.check(&steer(true, false, 0.145), true, 51 * MS), Ok(()));
     // enabled: within the gate's clamp (4.5 rad)
     let mut c = check(false);
     engaged(&mut c, 0);
