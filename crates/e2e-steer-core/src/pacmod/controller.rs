@@ -1087,6 +1087,8 @@ mod tests {
         assert_eq!(ctl.params(), &PacmodParams::default());
         ctl.set_steering_setpoint(f64::NAN, 4 * MS);
         assert_eq!(ctl.counters().setpoints_rejected, 1);
+        ctl.set_longitudinal(0.1, f64::INFINITY, 4 * MS);
+        assert_eq!(ctl.counters().setpoints_rejected, 2);
         ctl.set_steering_setpoint(0.1, 4 * MS);
         ctl.request_engage(5 * MS);
         assert_eq!(ctl.state(), EngagementState::Engaging);

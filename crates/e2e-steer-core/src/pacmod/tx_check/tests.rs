@@ -454,6 +454,13 @@ fn pedal_reports_stop_their_own_command() {
                 _ => {
                     assert_eq!(r, Ok(()), "{what}");
                     assert_eq!(c.check(&steer(true, false, 0.0), true, 102 * MS), Ok(()));
+                    // a pedal ratio over 1 (the codec clamps, so by hand)
+                    let mut over = pedal(brake, true, false, 0.1);
+                    over.data[1..3].copy_from_slice(&1500u16.to_be_bytes());
+                    assert!(matches!(
+                        c.check(&over, true, 103 * MS),
+                        Err(TxViolation::Pedal { .. })
+                    ));
                 }
             }
         }
