@@ -59,16 +59,10 @@ fn has_fault_or_override(msg: &Message) -> bool {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig {
-        cases: 48,
-        // the regressions file beside this one (proptest's default looks
-        // for it through `file!()`, which is relative to the workspace,
-        // not to this package's directory where the test runs)
-        failure_persistence: Some(Box::new(proptest::test_runner::FileFailurePersistence::Direct(
-            "tests/pacmod_props.proptest-regressions"
-        ))),
-        ..ProptestConfig::default()
-    })]
+    #![proptest_config(common::proptest_config(
+        48,
+        "tests/pacmod_props.proptest-regressions"
+    ))]
 
     #[test]
     fn slew_and_clamp_hold_whatever_the_setpoints(

@@ -14,6 +14,8 @@
 //! core crate (`crates/e2e-steer-core/tests/tx_check_upstream.rs`, feature
 //! `fault-injection`).
 
+mod common;
+
 use e2e_steer_core::can::{CanFrame, Endpoint, TimedFrame};
 use e2e_steer_core::node::{ControlCore, ControlCoreParams, ControlInput, Estimate, FrameId};
 use e2e_steer_core::pacmod::*;
@@ -80,16 +82,10 @@ fn step() -> impl Strategy<Value = Step> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig {
-        cases: 256,
-        // the regressions file beside this one (proptest's default looks
-        // for it through `file!()`, which is relative to the workspace,
-        // not to this package's directory where the test runs)
-        failure_persistence: Some(Box::new(proptest::test_runner::FileFailurePersistence::Direct(
-            "tests/tx_check_props.proptest-regressions"
-        ))),
-        ..ProptestConfig::default()
-    })]
+    #![proptest_config(common::proptest_config(
+        256,
+        "tests/tx_check_props.proptest-regressions"
+    ))]
 
     #[test]
     fn random_frames_pass_only_inside_the_envelope(
@@ -302,16 +298,10 @@ fn run_core_case(
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig {
-        cases: CORE_CASES,
-        // the regressions file beside this one (proptest's default looks
-        // for it through `file!()`, which is relative to the workspace,
-        // not to this package's directory where the test runs)
-        failure_persistence: Some(Box::new(proptest::test_runner::FileFailurePersistence::Direct(
-            "tests/tx_check_props.proptest-regressions"
-        ))),
-        ..ProptestConfig::default()
-    })]
+    #![proptest_config(common::proptest_config(
+        CORE_CASES,
+        "tests/tx_check_props.proptest-regressions"
+    ))]
 
     #[test]
     fn the_real_node_core_is_never_refused(
