@@ -1006,6 +1006,53 @@ mod tests {
         }
     }
 
+    /// Engaged, the PACMod reporting itself disabled disengages with that
+    /// cause (the global report named first).
+    #[test]
+    fn a_pacmod_that_reports_disabled_disengages_the_node() {
+        let mut ctl = PacmodController::new(PacmodParams::default(), 0);
+        let t = engage(&mut ctl, None);
+        assert_eq!(ctl.state(), EngagementState::Engaged);
+        while ctl.poll_event().is_some() {}
+        ctl.set_steering_setpoint(0.0, t);
+        feed(&mut ctl, t + MS, false, None);
+        assert_eq!(ctl.state(), EngagementState::Disengaged);
+        assert!(std::iter::from_fn(|| ctl.poll_event()).any(|e| matches!(
+            e,
+            PacmodEvent::Transition {
+                from: EngagementState::Engaged,
+                to: EngagementState::Disengaged,
+                cause: TransitionCause::PacmodDisabled(ReportSource::Global),
+                ..
+            }
+        )));
+    }
+
+    /// Shutdown disengages with its own cause and puts the disabled frames
+    /// on the wire at once.
+    #[test]
+    fn shutdown_disengages_and_sends_the_disabled_frames() {
+        let mut ctl = PacmodController::new(PacmodParams::default(), 0);
+        let mut t = engage(&mut ctl, None);
+        while ctl.poll_event().is_some() {}
+        ctl.shutdown(t);
+        assert_eq!(ctl.state(), EngagementState::Disengaged);
+        assert!(std::iter::from_fn(|| ctl.poll_event()).any(|e| matches!(
+            e,
+            PacmodEvent::Transition {
+                cause: TransitionCause::Requested(DisengageRequest::Shutdown),
+                ..
+            }
+        )));
+        t += MS;
+        let f = ctl.poll_transmit(t).expect("the disabled frame at once");
+        let Ok(Message::SteeringCmd(cmd)) = ctl.codec().decode(&f) else {
+            panic!("steering")
+        };
+        assert!(!cmd.flags.enable);
+        assert!(ctl.disengage_on_wire());
+    }
+
     /// A torque intervention's record keeps the largest torque (in
     /// magnitude, with its sign) of the 50 ms after detection.
     #[test]
