@@ -272,9 +272,15 @@ impl ControlCore {
         let n = &params.node;
         let speed_period_ns = params.pacmod.command_period_ms.max(1) * 1_000_000;
         let longitudinal = speed.is_some();
+        let tx_params = TxCheckParams::new(
+            &params.pacmod,
+            params.control.gate.max_angle_rad,
+            longitudinal,
+        );
         Self {
+            // engage only where the transmit check lets enabled frames go
             pacmod: PacmodController::new(params.pacmod.clone(), now_ns)
-                .with_engage_max_angle(params.control.gate.max_angle_rad),
+                .with_engage_max_angle(tx_params.max_enabled_angle_rad),
             speed,
             speed_period_ns,
             next_speed_tick_ns: now_ns,
@@ -304,11 +310,7 @@ impl ControlCore {
             frame_gate: FrameRateGate::new(n.inference_period_ns()),
             forecast: SetpointForecast::default(),
             shutting_down: false,
-            tx_check: TxCheck::new(TxCheckParams::new(
-                &params.pacmod,
-                params.control.gate.max_angle_rad,
-                longitudinal,
-            )),
+            tx_check: TxCheck::new(tx_params),
             tx_violation_logged_ns: None,
             engage_gate: EngageGate::new(params.engage),
         }
