@@ -89,7 +89,8 @@ echo "[vm-tests] built ${#bins[@]} test binary(ies) in $(awk -v a="$t0" -v b="$t
 # The real-time HIL test gets boots of its own: it is a real-time run of
 # the node and the harness on the emulated CPUs, and a host that starves the
 # VM (TCG on 2 shared cores) can fail it (docs/hil.md, "Real-time mode": 3-4
-# of 5 runs passed on a loaded host). It is tried up to VCANVM_RT_ATTEMPTS
+# of 5 runs passed on a loaded host before its torque waited for the engaged
+# node, 6 of 6 since). It is tried up to VCANVM_RT_ATTEMPTS
 # (default 3) times and every attempt's result is printed; a harness or node
 # defect fails every attempt.
 rt=() rest=()

@@ -347,6 +347,62 @@ fn a_driver_torque_is_one_intervention_the_node_detects() {
 }
 
 #[test]
+fn a_torque_that_waits_for_the_engaged_node_starts_after_its_hold_and_is_detected() {
+    // the torque is due at 15.5 s, while a camera stall (15 s, 1 s) has the
+    // node disengaged: it waits until the node has been engaged again for
+    // 2 s, then it is one intervention as before
+    let dir = tempfile::tempdir().expect("tempdir");
+    let s = scenario(
+        dir.path(),
+        "torque-wait",
+        "model: {oracle: {gain: 1.0}}\n\
+         faults:\n  - {at_s: 15.0, kind: camera_stall, duration_s: 1.0}\n  \
+         - {at_s: 15.5, after_engaged_s: 2.0, kind: driver_torque, raw: 4.0, duration_s: 0.4}\n",
+    );
+    let (prep, o) = run(&s, &dir.path().join("out"));
+    let rec = &o.record;
+    let torque: Vec<(u64, bool)> = rec
+        .events
+        .iter()
+        .filter_map(|e| match e {
+            RunEvent::Fault {
+                t_ns, what, active, ..
+            } if what.starts_with("driver_torque") => Some((*t_ns, *active)),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(torque.len(), 2, "start and end: {torque:?}");
+    let (start, end) = (torque[0].0, torque[1].0);
+    assert!(torque[0].1 && !torque[1].1);
+    assert_eq!(end - start, 400_000_000, "the duration runs from the start");
+    // the last enable edge before the start, and none off in between
+    let mut enabled_at = None;
+    for e in &rec.events {
+        if let RunEvent::SteeringEnabled { t_ns, enabled, .. } = e {
+            if *t_ns <= start {
+                enabled_at = enabled.then_some(*t_ns);
+            }
+        }
+    }
+    let enabled_at = enabled_at.expect("engaged when the torque started");
+    let due = T0_NS + 15_500_000_000;
+    assert!(enabled_at > due, "re-engaged after the stall, {enabled_at}");
+    assert_eq!(start, enabled_at + 2_000_000_000, "2 s after the re-engage");
+    let iv = interventions(rec);
+    assert_eq!(iv.len(), 1, "{iv:?}");
+    let (t, cause) = &iv[0];
+    assert_eq!(cause, "steering");
+    assert!(
+        *t >= start && *t < start + 300_000_000,
+        "intervention {} ms after the torque",
+        (*t as f64 - start as f64) * 1e-6
+    );
+    let m = metrics(&prep, rec);
+    assert_eq!(m.interventions, 1, "{m:?}");
+    assert_eq!(m.disengagements, 2, "the stall and the torque: {m:?}");
+}
+
+#[test]
 fn vista_counts_a_crash_when_the_offset_first_exceeds_2_m_and_restarts_2_s_on() {
     let dir = tempfile::tempdir().expect("tempdir");
     let s = scenario(

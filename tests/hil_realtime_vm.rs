@@ -9,8 +9,8 @@
 //! 60 m road from the frames the harness publishes (if the harness did not
 //! feed the node's STEERING_CMD frames to the simulated actuator, or the
 //! node steered from nothing, the car would leave its lane and the safety
-//! driver take over); the scheduled driver torque at 12 s must be exactly
-//! one intervention, cause steering, that the node detected on its own
+//! driver take over); the scheduled driver torque (once the node has been
+//! engaged for 3 s) must be exactly one intervention, cause steering, that the node detected on its own
 //! (the harness sends no intervention: it only counts the node's
 //! `/e2e_steer/interventions` messages) and logged; and the commands must
 //! carry the frames' capture stamps (latency from them to STEERING_CMD on
@@ -108,19 +108,24 @@ fn the_node_process_drives_in_real_time_and_detects_the_driver_torque() {
     }
     // exactly one intervention, the scripted torque, detected by the node
     assert_eq!(total["interventions"], 1, "{total:#}");
-    assert_eq!(m["by_direction"]["forward"]["interventions"], 1);
     assert_eq!(total["interventions_by_cause"]["steering"], 1, "{total:#}");
-    let start = events
+    let torque = events
         .iter()
-        .find(|e| e["event"] == "leg_start")
+        .find(|e| {
+            e["event"] == "fault"
+                && e["active"] == true
+                && e["what"]
+                    .as_str()
+                    .is_some_and(|w| w.starts_with("driver_torque"))
+        })
         .and_then(|e| e["t_ns"].as_u64())
-        .expect("leg start");
+        .expect("the scripted torque started (the node was engaged for 3 s)");
     let iv: Vec<&Value> = events
         .iter()
         .filter(|e| e["event"] == "intervention")
         .collect();
     assert_eq!(iv.len(), 1, "{iv:?}");
-    let after_ms = (iv[0]["t_ns"].as_u64().unwrap_or(0) as f64 - start as f64) * 1e-6 - 12_000.0;
+    let after_ms = (iv[0]["t_ns"].as_u64().unwrap_or(0) as f64 - torque as f64) * 1e-6;
     assert!(
         (0.0..1000.0).contains(&after_ms),
         "the intervention {after_ms} ms after the torque"

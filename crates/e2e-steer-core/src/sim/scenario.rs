@@ -245,6 +245,11 @@ impl Scenario {
             if !(f.at_s.is_finite() && f.at_s >= 0.0) {
                 return Err(format!("`faults`: at_s {} must be >= 0", f.at_s));
             }
+            if let Some(h) = f.after_engaged_s {
+                if !(h.is_finite() && h >= 0.0) {
+                    return Err(format!("`faults`: after_engaged_s {h} must be >= 0"));
+                }
+            }
         }
         let d = &self.driver;
         if !(d.takeover_offset_m > 0.0 && d.reengage_delay_s >= 0.0 && d.reaction_s >= 0.0) {
@@ -287,5 +292,23 @@ mod tests {
         assert!(s.track.csv.is_some());
         assert!(Scenario::from_yaml_str("track: {}\nnode_params: p.yaml\n").is_err());
         assert_eq!(s.faults.len(), 2);
+        assert_eq!(s.faults[0].after_engaged_s, None);
+        let yaml = |fault: &str| {
+            Scenario::from_yaml_str(&format!(
+                "track: {{generator: {{seed: 3}}}}\nnode_params: p.yaml\nfaults:\n  - {fault}\n"
+            ))
+        };
+        let s =
+            yaml("{at_s: 6, after_engaged_s: 3, kind: driver_torque, raw: 4.0, duration_s: 0.4}")
+                .unwrap();
+        assert_eq!(s.faults[0].after_engaged_s, Some(3.0));
+        assert_eq!(s.faults[0].kind.duration_s(), Some(0.4));
+        let e =
+            yaml("{at_s: 6, after_engage_s: 3, kind: driver_torque, raw: 4.0, duration_s: 0.4}")
+                .unwrap_err();
+        assert!(e.contains("after_engage_s"), "{e}");
+        let e =
+            yaml("{at_s: 6, after_engaged_s: -1, kind: camera_stall, duration_s: 1}").unwrap_err();
+        assert!(e.contains("after_engaged_s"), "{e}");
     }
 }

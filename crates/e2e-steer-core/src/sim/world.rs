@@ -115,10 +115,29 @@ pub enum FaultKind {
     DriverTorque { raw: f64, duration_s: f64 },
 }
 
+impl FaultKind {
+    /// How long the fault lasts (none: it is one event).
+    pub fn duration_s(&self) -> Option<f64> {
+        match *self {
+            Self::CameraStall { duration_s }
+            | Self::CanLoss { duration_s }
+            | Self::PacmodFault { duration_s, .. }
+            | Self::DriverTorque { duration_s, .. } => Some(duration_s),
+            Self::CorruptFrames { .. } => None,
+        }
+    }
+}
+
 /// A fault at a time (s after the start of the run).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FaultEvent {
     pub at_s: f64,
+    /// From `at_s` on, wait until the PACMod has reported steering enabled
+    /// for this long without a break, and start the fault then (its
+    /// duration runs from there): a fault that must find the node engaged,
+    /// however long its start took. It never starts if that never holds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub after_engaged_s: Option<f64>,
     #[serde(flatten)]
     pub kind: FaultKind,
 }
@@ -211,6 +230,10 @@ pub struct HilWorld {
     frame: u64,
     faults: Vec<(u64, usize, bool)>,
     next_fault: usize,
+    /// Faults waiting for the node to be engaged: (earliest start, index,
+    /// engaged time needed).
+    waiting: Vec<(u64, usize, u64)>,
+    enabled_since: Option<u64>,
     camera_stall_until: u64,
     corrupt_left: u32,
     can_loss_until: u64,
@@ -229,17 +252,15 @@ impl HilWorld {
     /// A world that drives `legs` in order (each from its start), from `now_ns`.
     pub fn new(p: WorldParams, legs: Vec<(Track, usize)>, now_ns: u64) -> Self {
         let mut faults: Vec<(u64, usize, bool)> = Vec::new();
+        let mut waiting = Vec::new();
         for (i, f) in p.faults.iter().enumerate() {
             let at = now_ns + s_ns(f.at_s);
+            if let Some(hold) = f.after_engaged_s {
+                waiting.push((at, i, s_ns(hold)));
+                continue;
+            }
             faults.push((at, i, true));
-            let dur = match f.kind {
-                FaultKind::CameraStall { duration_s }
-                | FaultKind::CanLoss { duration_s }
-                | FaultKind::PacmodFault { duration_s, .. }
-                | FaultKind::DriverTorque { duration_s, .. } => Some(duration_s),
-                FaultKind::CorruptFrames { .. } => None,
-            };
-            if let Some(d) = dur {
+            if let Some(d) = f.kind.duration_s() {
                 faults.push((at + s_ns(d), i, false));
             }
         }
@@ -284,6 +305,8 @@ impl HilWorld {
             frame: 0,
             faults,
             next_fault: 0,
+            waiting,
+            enabled_since: None,
             camera_stall_until: 0,
             corrupt_left: 0,
             can_loss_until: 0,
@@ -507,6 +530,37 @@ impl HilWorld {
                 enabled: en,
             });
             self.was_enabled = en;
+            self.enabled_since = en.then_some(t);
+        }
+    }
+
+    /// When the first waiting fault may start: its time, once the node has
+    /// been engaged long enough (none while it is not engaged).
+    fn waiting_start(&self) -> Option<(usize, u64)> {
+        let since = self.enabled_since?;
+        self.waiting
+            .iter()
+            .enumerate()
+            .map(|(k, &(at, _, hold))| (k, at.max(since.saturating_add(hold))))
+            .min_by_key(|&(_, t)| t)
+    }
+
+    /// Starts the waiting faults whose conditions hold at `now`, and
+    /// schedules their ends.
+    fn start_waiting(&mut self, now: u64) {
+        while let Some((k, t)) = self.waiting_start() {
+            if t > now {
+                break;
+            }
+            let (_, i, _) = self.waiting.remove(k);
+            self.apply_fault(i, true, now);
+            let end = self.p.faults.get(i).and_then(|f| f.kind.duration_s());
+            if let Some(d) = end {
+                let at = now + s_ns(d);
+                let rest = &self.faults[self.next_fault..];
+                let pos = self.next_fault + rest.partition_point(|e| *e <= (at, i, false));
+                self.faults.insert(pos, (at, i, false));
+            }
         }
     }
 
@@ -517,6 +571,7 @@ impl HilWorld {
             self.next_fault += 1;
             self.apply_fault(i, start, now);
         }
+        self.start_waiting(now);
         if self.finished {
             return;
         }
@@ -759,6 +814,9 @@ impl Endpoint for HilWorld {
         if let Some(f) = self.faults.get(self.next_fault) {
             t = t.min(f.0);
         }
+        if let Some((_, w)) = self.waiting_start() {
+            t = t.min(w);
+        }
         Some(t.max(self.t_ns))
     }
 
@@ -839,10 +897,12 @@ mod tests {
             faults: vec![
                 FaultEvent {
                     at_s: 2.0,
+                    after_engaged_s: None,
                     kind: FaultKind::CameraStall { duration_s: 1.0 },
                 },
                 FaultEvent {
                     at_s: 5.0,
+                    after_engaged_s: None,
                     kind: FaultKind::CorruptFrames { count: 3 },
                 },
             ],
