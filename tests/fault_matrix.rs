@@ -27,8 +27,9 @@
 
 mod speed_common;
 
+use e2e_steer::can::error_frame::{class, ctrl, CAN_ERR_FLAG};
 use e2e_steer::can::Endpoint;
-use e2e_steer::can::{CanFrame, TimedFrame};
+use e2e_steer::can::{BusEvent, CanBusError, CanFrame, ErrorFrame, SendError, TimedFrame};
 use e2e_steer::config::Params;
 use e2e_steer::node::{
     CompressedCodec, ControlCore, ControlInput, Estimate, Frame, FrameId, FrameMeta, NodeOutput,
@@ -116,6 +117,24 @@ enum Wire {
     Normal,
     /// OVERRIDE_ACTIVE set in this report (id) and in GLOBAL_RPT.
     OverrideBit(u32),
+    /// Bus-off: no frame gets through either way (until the controller
+    /// restarts, i.e. the fault is cleared).
+    Off,
+    /// The adapter's transmit queue is full: every frame the core sends is
+    /// refused (`SendError::QueueFull`); reports still arrive.
+    TxFull,
+}
+
+fn bus_event(r: &mut Rig, e: BusEvent) {
+    let t = r.t;
+    r.core.handle_bus_event(&e, t);
+}
+
+fn error_frame(t_ns: u64, classes: u32, data: [u8; 8]) -> BusEvent {
+    BusEvent::Error {
+        t_ns,
+        error: CanBusError::ErrorFrame(ErrorFrame::from_raw(CAN_ERR_FLAG | classes, &data)),
+    }
 }
 
 struct Rig {
@@ -330,13 +349,28 @@ impl Rig {
             self.core.handle_timeout(now);
         }
         while let Some(f) = self.core.poll_transmit(now) {
+            // what the node handed to the bus (in bus-off, or refused by a
+            // full queue, it does not reach the PACMod)
             if let Ok(Message::SteeringCmd(c)) = self.codec.decode(&f) {
                 self.steering
                     .push((now, c.flags.enable, c.flags.clear_override));
             }
-            self.sim.handle_frame(&f, now);
+            if self.wire == Wire::TxFull {
+                let e = SendError::QueueFull {
+                    id: f.id,
+                    capacity: 64,
+                };
+                self.core.handle_send_error(e, now);
+                continue;
+            }
+            if self.wire != Wire::Off {
+                self.sim.handle_frame(&f, now);
+            }
         }
         while let Some(mut f) = self.sim.poll_transmit(now) {
+            if self.wire == Wire::Off {
+                continue;
+            }
             if let Wire::OverrideBit(id) = self.wire {
                 if !f.extended && (f.id == id || f.id == 0x10) {
                     set_byte0(&mut f, 0x02);
@@ -791,6 +825,54 @@ fn faults() -> Vec<Fault> {
                 let t = r.t;
                 r.sim.clear_fault(SimFault::SystemFault, t)
             },
+        ),
+        f(
+            "CAN: bus-off (error frame; nothing gets through until the controller restarts)",
+            "CanBus(BusOff)",
+            |r| {
+                r.wire = Wire::Off;
+                let e = error_frame(r.t, class::BUS_OFF, [0; 8]);
+                bus_event(r, e)
+            },
+            |r| {
+                r.wire = Wire::Normal;
+                let e = error_frame(r.t, class::RESTARTED, [0; 8]);
+                bus_event(r, e)
+            },
+        ),
+        Fault {
+            disengages: false,
+            ..f(
+                "CAN: error-passive error frame (the bus still carries frames)",
+                "-",
+                |r| {
+                    let data = [0, ctrl::TX_PASSIVE, 0, 0, 0, 0, 0, 0];
+                    let e = error_frame(r.t, class::CONTROLLER, data);
+                    bus_event(r, e)
+                },
+                nothing,
+            )
+        },
+        f(
+            "CAN: a frame refused by the OS (ENOBUFS, the kernel's TX queue full)",
+            "CanBus(TxFailed",
+            |r| {
+                let e = BusEvent::Error {
+                    t_ns: r.t,
+                    error: CanBusError::TxFailed {
+                        id: 0x12C,
+                        errno: 105,
+                    },
+                };
+                bus_event(r, e)
+            },
+            nothing,
+        ),
+        f(
+            "CAN: the adapter's TX queue full (every frame refused until cleared)",
+            "CanBus(TxQueueFull",
+            |r| r.wire = Wire::TxFull,
+            |r| r.wire = Wire::Normal,
         ),
         Fault {
             override_like: true,

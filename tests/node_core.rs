@@ -7,7 +7,8 @@
 use e2e_steer::can::Endpoint;
 use e2e_steer::can::{CanFrame, TimedFrame};
 use e2e_steer::node::{
-    ControlCore, ControlCoreParams, ControlInput, Estimate, NodeDisengageCause, NodeOutput,
+    CanBusFault, ControlCore, ControlCoreParams, ControlInput, Estimate, NodeDisengageCause,
+    NodeOutput,
 };
 use e2e_steer::pacmod::{Codec, DbcVersion, EngagementState, Message, PacmodSim, SimParams};
 use e2e_steer::time::{MonoTime, RosTime};
@@ -266,6 +267,124 @@ fn inference_stall_and_non_finite_angles_disengage() {
         .contains(&NodeDisengageCause::NonFiniteAngle));
     let off = b.first_disabled_cmd_after(t_nan).expect("ENABLE=0 sent");
     assert!(off - t_nan <= 34 * MS, "{} ms", (off - t_nan) / MS);
+}
+
+#[test]
+fn can_bus_faults_disengage_at_once_and_other_error_frames_do_not() {
+    use e2e_steer::can::error_frame::{class, ctrl, CAN_ERR_FLAG};
+    use e2e_steer::can::{BusEvent, CanBusError, DownCause, ErrorFrame, SendError};
+    let error_frame = |classes: u32, data: [u8; 8]| BusEvent::Error {
+        t_ns: 0,
+        error: CanBusError::ErrorFrame(ErrorFrame::from_raw(CAN_ERR_FLAG | classes, &data)),
+    };
+    let bus_off = error_frame(class::BUS_OFF, [0; 8]);
+    let passive = error_frame(class::CONTROLLER, [0, ctrl::TX_PASSIVE, 0, 0, 0, 0, 0, 0]);
+    let lost = error_frame(class::LOST_ARBITRATION, [0; 8]);
+    let tx_failed = BusEvent::Error {
+        t_ns: 0,
+        error: CanBusError::TxFailed {
+            id: 0x12C,
+            errno: 105,
+        },
+    };
+    let down = BusEvent::InterfaceDown {
+        t_ns: 0,
+        cause: DownCause::AdminDown,
+    };
+    type Inject = Box<dyn Fn(&mut Bench)>;
+    let event = |e: BusEvent| -> Inject {
+        Box::new(move |b: &mut Bench| {
+            let now = b.t;
+            b.core.handle_bus_event(&e, now);
+        })
+    };
+    let send_error = |e: SendError| -> Inject {
+        Box::new(move |b: &mut Bench| {
+            let now = b.t;
+            b.core.handle_send_error(e, now);
+        })
+    };
+    let cases: Vec<(&str, Inject, Option<CanBusFault>)> = vec![
+        ("bus-off", event(bus_off), Some(CanBusFault::BusOff)),
+        (
+            "transmit refused",
+            event(tx_failed),
+            Some(CanBusFault::TxFailed {
+                id: 0x12C,
+                errno: 105,
+            }),
+        ),
+        (
+            "interface down",
+            event(down),
+            Some(CanBusFault::InterfaceDown),
+        ),
+        (
+            "adapter queue full",
+            send_error(SendError::QueueFull {
+                id: 0x12C,
+                capacity: 64,
+            }),
+            Some(CanBusFault::TxQueueFull { id: 0x12C }),
+        ),
+        (
+            "send on a down interface",
+            send_error(SendError::InterfaceDown { id: 0x12C }),
+            Some(CanBusFault::InterfaceDown),
+        ),
+        ("error-passive", event(passive), None),
+        ("lost arbitration", event(lost), None),
+    ];
+    for (name, inject, expect) in cases {
+        let mut b = engaged_bench(0.1);
+        let t_fault = b.t;
+        inject(&mut b);
+        b.drive_with(200 * MS, 0.1);
+        let causes = b.disengaged_causes();
+        match expect {
+            Some(fault) => {
+                assert_eq!(causes, vec![NodeDisengageCause::CanBus(fault)], "{name}");
+                // ENABLE=0 with the very next frame the core sends
+                let next = b.steering.iter().find(|s| s.0 >= t_fault).expect(name);
+                assert!(!next.1, "{name}: ENABLE=1 after the fault");
+                assert!(
+                    next.0 - t_fault <= MS,
+                    "{name}: {} ms",
+                    (next.0 - t_fault) / MS
+                );
+                assert_ne!(b.core.state(), EngagementState::Engaged, "{name}");
+                // and it stays off until an explicit re-engage
+                b.drive_with(500 * MS, 0.1);
+                assert!(
+                    b.steering.iter().filter(|s| s.0 >= t_fault).all(|s| !s.1),
+                    "{name}"
+                );
+                b.engage();
+                b.drive_with(1000 * MS, 0.1);
+                assert_eq!(
+                    b.core.state(),
+                    EngagementState::Engaged,
+                    "{name}: re-engaged"
+                );
+            }
+            None => {
+                assert!(causes.is_empty(), "{name}: {causes:?}");
+                assert_eq!(b.core.state(), EngagementState::Engaged, "{name}");
+            }
+        }
+        // counted either way (the 1 Hz diagnostics after the fault)
+        b.drive_with(1100 * MS, 0.1);
+        let d = b
+            .outputs
+            .iter()
+            .rev()
+            .find_map(|o| match o {
+                NodeOutput::Diagnostics(d) => Some(d),
+                _ => None,
+            })
+            .expect("diagnostics");
+        assert_eq!(d.can_bus_errors + d.can_send_errors, 1, "{name}: {d:?}");
+    }
 }
 
 #[test]

@@ -8,13 +8,14 @@
 
 use e2e_steer::can::clock::{Clock, MonotonicClock};
 use e2e_steer::can::driver::{drive, DriveIo};
+use e2e_steer::can::error_frame::class;
 use e2e_steer::can::socketcan::iface_is_up;
 use e2e_steer::can::{BusEvent, CanBus, SocketCanBus, SocketCanConfig, TimedFrame};
 use e2e_steer::live::InterventionLog;
 use e2e_steer::pacmod::endpoints::{ControllerInput, SimInput};
 use e2e_steer::pacmod::{
-    Codec, DbcVersion, EngagementState, InterventionRecord, Message, PacmodController, PacmodEvent,
-    PacmodParams, PacmodSim, SimParams, TransitionCause,
+    Codec, DbcVersion, DisengageRequest, EngagementState, InterventionRecord, Message,
+    PacmodController, PacmodEvent, PacmodParams, PacmodSim, SimParams, TransitionCause,
 };
 use std::time::Duration;
 use tokio::sync::{mpsc, oneshot};
@@ -374,19 +375,41 @@ fn ip(args: &[&str]) {
     assert!(st.success(), "ip {args:?} failed: {st}");
 }
 
-/// Issue 17, item 2, the CAN row over real SocketCAN: the node core
+/// What the node core on vcan0 is put through.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum VcanFault {
+    /// `ip link set vcan0 down` for 500 ms, then up.
+    LinkDown,
+    /// A bus-off error frame on vcan0 (written by another raw socket, as a
+    /// controller's driver would report it), then a restarted one 500 ms
+    /// later; the bus itself keeps working (vcan has no controller).
+    BusOff,
+}
+
+/// Issue 17, item 2, the CAN rows over real SocketCAN: the node core
 /// (`ControlCore`, with its camera and estimate inputs fed at 30 / 12 Hz)
-/// and the simulated PACMod on vcan0, engaged; then `ip link set vcan0
-/// down` for 500 ms and up again. Measured: detection (the core's
-/// disengage) from the link going down, the first STEERING_CMD on the wire
-/// after the link is back and its ENABLE (must be 0), no ENABLE=1 until the
-/// explicit re-engage, and the node engaged and steering after it (the
-/// adapter reopened the socket by itself). Prints the table row.
+/// and the simulated PACMod on vcan0, engaged; then the fault. Measured:
+/// detection (the core's disengage) from the fault on the wire, the first
+/// STEERING_CMD on the wire after the fault ends and its ENABLE (must be
+/// 0), no ENABLE=1 until the explicit re-engage, and the node engaged and
+/// steering after it (after a link loss the adapter reopened the socket by
+/// itself). Prints the table row.
 #[tokio::test]
 #[ignore = "needs vcan: scripts/vm-tests.sh runs it in a qemu VM"]
 async fn node_core_survives_the_can_interface_going_down_and_up() {
+    node_core_on_vcan0(VcanFault::LinkDown).await;
+}
+
+#[tokio::test]
+#[ignore = "needs vcan: scripts/vm-tests.sh runs it in a qemu VM"]
+async fn node_core_disengages_at_once_on_a_bus_off_error_frame() {
+    node_core_on_vcan0(VcanFault::BusOff).await;
+}
+
+async fn node_core_on_vcan0(fault: VcanFault) {
     use e2e_steer::node::{
-        ControlCore, ControlCoreParams, ControlInput, Estimate, FrameId, NodeOutput,
+        CanBusFault, ControlCore, ControlCoreParams, ControlInput, Estimate, FrameId,
+        NodeDisengageCause, NodeOutput,
     };
     use e2e_steer::time::{MonoTime, RosTime};
     require_vcan0();
@@ -493,15 +516,27 @@ async fn node_core_survives_the_can_interface_going_down_and_up() {
     sleep_until(at(2000)).await;
     // `ip` off the runtime's thread: a blocking call here would freeze the
     // node's tasks (its watchdogs would then trip on the test's stall)
+    let error_frame = |classes: u32| {
+        use socketcan::{CanErrorFrame, Socket};
+        let raw = socketcan::CanSocket::open("vcan0").expect("raw socket on vcan0");
+        let f = CanErrorFrame::new_error(classes, &[0; 8]).expect("error frame");
+        raw.write_frame(&f).expect("write the error frame");
+    };
     let down_ns = clock.now_ns();
-    tokio::task::spawn_blocking(|| ip(&["link", "set", "vcan0", "down"]))
-        .await
-        .unwrap();
+    tokio::task::spawn_blocking(move || match fault {
+        VcanFault::LinkDown => ip(&["link", "set", "vcan0", "down"]),
+        VcanFault::BusOff => error_frame(class::BUS_OFF),
+    })
+    .await
+    .unwrap();
     let down_done_ns = clock.now_ns();
     sleep_until(at(2500)).await;
-    tokio::task::spawn_blocking(|| ip(&["link", "set", "vcan0", "up"]))
-        .await
-        .unwrap();
+    tokio::task::spawn_blocking(move || match fault {
+        VcanFault::LinkDown => ip(&["link", "set", "vcan0", "up"]),
+        VcanFault::BusOff => error_frame(class::RESTARTED),
+    })
+    .await
+    .unwrap();
     let up_ns = clock.now_ns();
     sleep_until(at(4000)).await;
     let reengage_ns = clock.now_ns();
@@ -522,7 +557,7 @@ async fn node_core_survives_the_can_interface_going_down_and_up() {
     println!("sim drive:  {sim_report:?}");
     println!("sniffer events: {sniff_events:?}");
     println!(
-        "ip link set down took {:.1} ms",
+        "{fault:?}: injecting took {:.1} ms",
         (down_done_ns - down_ns) as f64 * 1e-6
     );
     assert!(core.tx_check().checked() > 0);
@@ -549,16 +584,30 @@ async fn node_core_survives_the_can_interface_going_down_and_up() {
         }) if *t_ns >= down_ns && *t < reengage_ns => Some((*t_ns, *cause)),
         _ => None,
     });
-    let (detect_ns, cause) = detect.expect("the core disengaged after the link went down");
+    let (detect_ns, cause) = detect.expect("the core disengaged after the fault");
     // the fault's instant: when the sniffer's socket saw the link go down
-    // (the `ip` command itself takes ~150 ms in the VM)
+    // (the `ip` command itself takes ~150 ms in the VM) or the error frame
     let link_down_ns = sniff_events
         .iter()
         .find_map(|e| match e {
-            BusEvent::InterfaceDown { t_ns, .. } => Some(*t_ns),
+            BusEvent::InterfaceDown { t_ns, .. } if fault == VcanFault::LinkDown => Some(*t_ns),
+            BusEvent::Error { t_ns, .. } if fault == VcanFault::BusOff => Some(*t_ns),
             _ => None,
         })
         .unwrap_or(down_ns);
+    let expected = match fault {
+        VcanFault::LinkDown => CanBusFault::InterfaceDown,
+        VcanFault::BusOff => CanBusFault::BusOff,
+    };
+    let node_cause = outputs.iter().find_map(|(_, o)| match o {
+        NodeOutput::Disengaged { t_ns, cause } if *t_ns >= down_ns => Some(*cause),
+        _ => None,
+    });
+    assert_eq!(
+        node_cause,
+        Some(NodeDisengageCause::CanBus(expected)),
+        "the node's own cause"
+    );
     let first_after_up = cmds
         .iter()
         .find(|c| c.0 >= up_ns)
@@ -572,8 +621,12 @@ async fn node_core_survives_the_can_interface_going_down_and_up() {
         .iter()
         .filter(|c| c.0 > reengage_ns + 500_000_000 && c.1)
         .count();
+    let row = match fault {
+        VcanFault::LinkDown => "CAN: vcan0 down 500 ms, then up (ip link, VM)",
+        VcanFault::BusOff => "CAN: a bus-off error frame on vcan0, restarted 500 ms later (VM)",
+    };
     println!(
-        "| CAN: vcan0 down 500 ms, then up (ip link, VM) | {:.1} | first frame {:.1} ms after up: ENABLE={} | `{cause:?}` | {} |",
+        "| {row} | {:.1} | first frame {:.1} ms after the end: ENABLE={} | `{cause:?}` / `{node_cause:?}` | {} |",
         detect_ns.saturating_sub(link_down_ns) as f64 * 1e-6,
         (first_after_up.0 - up_ns) as f64 * 1e-6,
         u8::from(first_after_up.1),
@@ -584,7 +637,7 @@ async fn node_core_survives_the_can_interface_going_down_and_up() {
         }
     );
     assert!(
-        matches!(cause, TransitionCause::ReportTimeout(_)),
+        matches!(cause, TransitionCause::Requested(DisengageRequest::CanBus)),
         "cause {cause:?}"
     );
     assert!(

@@ -15,7 +15,7 @@ use super::params::NodeParams;
 use super::rate::FrameRateGate;
 use super::slot::FrameId;
 use super::watchdog::{Watchdog, WatchdogTrip};
-use crate::can::{BusEvent, CanFrame, Endpoint, SendError, TimedFrame};
+use crate::can::{BusEvent, CanBusError, CanFrame, Endpoint, SendError, TimedFrame};
 use crate::control::{ControlParams, GateOutcome, LateralControl};
 use crate::metrics::{LatencyHistogram, RecentLatency, WindowedWhiteness};
 use crate::pacmod::{
@@ -109,6 +109,55 @@ pub enum NodeDisengageCause {
     /// The independent transmit check refused a frame (it was replaced by
     /// the disengage).
     TxCheck(TxViolation),
+    /// The CAN bus or adapter lost or refused our frames: the PACMod may be
+    /// holding a stale command, so the node disengages at once instead of
+    /// waiting for the report timeout.
+    CanBus(CanBusFault),
+}
+
+/// What on the CAN side makes the node disengage ([`NodeDisengageCause::CanBus`]).
+/// Other error frames (error-warning, error-passive, lost arbitration,
+/// protocol errors) are counted in `can_bus_errors` and logged: the bus
+/// still carries frames.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CanBusFault {
+    /// A bus-off error frame: the controller is off the bus, nothing we
+    /// send reaches the PACMod until it restarts.
+    BusOff,
+    /// The interface went down or away (an adapter event, or a frame
+    /// refused because of it).
+    InterfaceDown,
+    /// The OS refused a frame we sent (errno, e.g. 105 ENOBUFS: the
+    /// kernel's transmit queue is full).
+    TxFailed { id: u32, errno: i32 },
+    /// The adapter's own transmit queue was full: frame `id` was dropped.
+    TxQueueFull { id: u32 },
+}
+
+impl CanBusFault {
+    /// The fault a bus event means, if any.
+    pub fn of_event(event: &BusEvent) -> Option<Self> {
+        match *event {
+            BusEvent::Error {
+                error: CanBusError::ErrorFrame(e),
+                ..
+            } if e.is_bus_off() => Some(Self::BusOff),
+            BusEvent::Error {
+                error: CanBusError::TxFailed { id, errno },
+                ..
+            } => Some(Self::TxFailed { id, errno }),
+            BusEvent::InterfaceDown { .. } => Some(Self::InterfaceDown),
+            BusEvent::Error { .. } | BusEvent::InterfaceUp { .. } | BusEvent::Frame(_) => None,
+        }
+    }
+
+    /// The fault a refused send means.
+    pub fn of_send_error(error: &SendError) -> Self {
+        match *error {
+            SendError::QueueFull { id, .. } => Self::TxQueueFull { id },
+            SendError::InterfaceDown { .. } | SendError::Closed { .. } => Self::InterfaceDown,
+        }
+    }
 }
 
 /// What one accepted estimate became.
@@ -394,6 +443,7 @@ impl ControlCore {
             }
             NodeDisengageCause::Speed(_) => DisengageRequest::SpeedControl,
             NodeDisengageCause::TxCheck(_) => DisengageRequest::TxCheck,
+            NodeDisengageCause::CanBus(_) => DisengageRequest::CanBus,
         };
         tracing::warn!(?cause, "node core disengages");
         self.pacmod.request_disengage(req, now_ns);
@@ -585,6 +635,9 @@ impl Endpoint for ControlCore {
             self.bus_errors += 1;
             tracing::warn!(?event, "CAN bus event");
         }
+        if let Some(fault) = CanBusFault::of_event(event) {
+            self.disengage(NodeDisengageCause::CanBus(fault), now_ns);
+        }
         self.sync_state(now_ns);
     }
 
@@ -679,6 +732,8 @@ impl Endpoint for ControlCore {
     fn handle_send_error(&mut self, error: SendError, now_ns: u64) {
         self.send_errors += 1;
         tracing::warn!(%error, "CAN send failed");
+        let fault = CanBusFault::of_send_error(&error);
+        self.disengage(NodeDisengageCause::CanBus(fault), now_ns);
         self.sync_state(now_ns);
     }
 

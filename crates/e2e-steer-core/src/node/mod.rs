@@ -21,8 +21,8 @@ pub mod slot;
 pub mod watchdog;
 
 pub use control::{
-    ControlCore, ControlCoreParams, ControlInput, Diagnostics, Estimate, NodeDisengageCause,
-    NodeOutput, PerceptionCounters, PerceptionFailure, SteeringCommandOut,
+    CanBusFault, ControlCore, ControlCoreParams, ControlInput, Diagnostics, Estimate,
+    NodeDisengageCause, NodeOutput, PerceptionCounters, PerceptionFailure, SteeringCommandOut,
 };
 pub use engage::{EngageAuth, EngageGate, EngageParams, EngageRefused, EngageVia};
 pub use forecast::SetpointForecast;

@@ -38,8 +38,9 @@ impl Endpoint for PacmodController {
     }
 
     fn handle_bus_event(&mut self, event: &BusEvent, _now_ns: u64) {
-        // Interface loss shows up in the controller as missing reports (it
-        // disengages on its report timeout); here it is only logged.
+        // The bare controller (the CLI's endpoint): interface loss shows up
+        // as missing reports (it disengages on its report timeout); here it
+        // is only logged. The node's `ControlCore` disengages on it at once.
         match event {
             BusEvent::InterfaceDown { cause, .. } => tracing::warn!(?cause, "PACMod bus down"),
             BusEvent::InterfaceUp { attempts, .. } => tracing::info!(attempts, "PACMod bus up"),

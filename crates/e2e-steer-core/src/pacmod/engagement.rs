@@ -44,6 +44,9 @@ pub enum DisengageRequest {
     InferenceStall,
     /// The independent transmit check refused a frame.
     TxCheck,
+    /// The CAN bus lost or refused the node's frames (bus-off, interface
+    /// down, transmit queue full).
+    CanBus,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
