@@ -466,3 +466,167 @@ fn pedal_reports_stop_their_own_command() {
         }
     }
 }
+
+/// A STEERING_CMD with raw position `pos_q` and rotation rate `rate_q`
+/// (in quanta), ENABLE=0.
+fn steer_raw(pos_q: i16, rate_q: u16) -> CanFrame {
+    let p = pos_q.to_be_bytes();
+    let r = rate_q.to_be_bytes();
+    CanFrame::new(STEERING_CMD, [0, p[0], p[1], r[0], r[1], 0, 0, 0])
+}
+
+/// The same with ENABLE=1.
+fn steer_raw_enabled(pos_q: i16, rate_q: u16) -> CanFrame {
+    let mut f = steer_raw(pos_q, rate_q);
+    f.data[0] = ENABLE;
+    f
+}
+
+/// A limit `m` such that `m + TOLERANCE` is exactly the value of `q`
+/// quanta, and that `q`: the frame at the bound itself.
+fn exact_bound(from_q: u16) -> (f64, u16) {
+    (from_q..from_q + 1000)
+        .find_map(|q| {
+            let v = f64::from(q) * QUANTUM;
+            let m = v - TOLERANCE;
+            (m + TOLERANCE == v).then_some((m, q))
+        })
+        .expect("a limit with an exact bound")
+}
+
+/// The rules' boundaries (each bound itself passes, one quantum beyond it
+/// does not) and what the check reads from the reports (mutation testing,
+/// docs/reliability.md section 5).
+#[test]
+fn bounds_are_inclusive_and_reports_are_read_as_the_dbc_says() {
+    let base = TxCheckParams::new(&PacmodParams::default(), 4.5, true);
+    // the last violation is kept
+    let mut c = check(false);
+    assert_eq!(c.last_violation(), None);
+    let r = c.check(&steer(true, false, 0.0), true, 0);
+    assert_eq!(r, Err(TxViolation::EnableNotEngaged { id: 0x12C }));
+    assert_eq!(c.last_violation(), r.err());
+
+    // CLEAR_OVERRIDE needs both the armed node and the request
+    let mut c = check(false);
+    assert_eq!(
+        c.check(&steer(false, true, 0.0), true, 0),
+        Err(TxViolation::ClearOverride { id: 0x12C }),
+        "armed, no request"
+    );
+    c.engage_requested();
+    assert_eq!(
+        c.check(&steer(false, true, 0.0), false, MS),
+        Err(TxViolation::ClearOverride { id: 0x12C }),
+        "a request, not armed"
+    );
+
+    // position: the bound passes, a quantum beyond it does not
+    let (m, q) = exact_bound(3000);
+    let mut c = TxCheck::new(TxCheckParams {
+        max_steering_wheel_angle_rad: m,
+        ..base
+    });
+    assert_eq!(c.check(&steer_raw(q as i16, 3000), false, 0), Ok(()));
+    assert_eq!(c.check(&steer_raw(-(q as i16), 3000), false, MS), Ok(()));
+    assert!(matches!(
+        c.check(&steer_raw(q as i16 + 1, 3000), false, 2 * MS),
+        Err(TxViolation::PositionOutOfRange { .. })
+    ));
+    // the tolerance is on top of the default limit (8 rad): 2 quanta more pass
+    let mut c = check(false);
+    let max_q = (base.max_steering_wheel_angle_rad / QUANTUM).round() as i16;
+    assert_eq!(c.check(&steer_raw(max_q + 2, 3000), false, 0), Ok(()));
+    assert!(c.check(&steer_raw(max_q + 3, 3000), false, MS).is_err());
+
+    // rotation rate: the same
+    let (r_max, rq) = exact_bound(2000);
+    let mut c = TxCheck::new(TxCheckParams {
+        rotation_rate_rad_s: r_max,
+        ..base
+    });
+    assert_eq!(c.check(&steer_raw(0, rq), false, 0), Ok(()));
+    assert!(matches!(
+        c.check(&steer_raw(0, rq + 1), false, MS),
+        Err(TxViolation::RotationRate { .. })
+    ));
+
+    // a step of exactly rate x dt (+ the tolerance) passes: find a rate
+    // for which that sum is exactly a wire position
+    let dt_ns = 33 * MS;
+    let (r, q) = (100u16..1000)
+        .find_map(|q| {
+            let v = f64::from(q) * QUANTUM;
+            let r = (v - TOLERANCE) / (dt_ns as f64 * 1e-9);
+            (r >= 3.0 && r * dt_ns as f64 * 1e-9 + TOLERANCE == v).then_some((r, q))
+        })
+        .expect("an exact step");
+    for (extra, refused) in [(0, false), (1, true)] {
+        let mut c = TxCheck::new(TxCheckParams {
+            rotation_rate_rad_s: r,
+            ..base
+        });
+        engaged(&mut c, 0);
+        let f = steer_raw_enabled((q + extra) as i16, 0);
+        let res = c.check(&f, true, MS + dt_ns);
+        assert_eq!(res.is_err(), refused, "step {q} + {extra} quanta: {res:?}");
+    }
+
+    // disarmed clears the request: an upstream that enables again, claiming
+    // to be armed, is refused
+    let mut c = check(false);
+    engaged(&mut c, 0);
+    c.disarmed();
+    assert_eq!(
+        c.check(&steer(true, false, 0.0), true, 33 * MS),
+        Err(TxViolation::EnableNotEngaged { id: 0x12C })
+    );
+
+    // a plain disabled frame between the request and the handshake (the
+    // periodic re-send) is no disengage: the latch holds
+    let mut c = check(false);
+    c.engage_requested();
+    assert_eq!(c.check(&steer(false, false, 0.0), true, 0), Ok(()));
+    assert_eq!(c.check(&steer(false, true, 0.0), true, MS), Ok(()));
+    assert_eq!(c.check(&steer(true, false, 0.0), true, 2 * MS), Ok(()));
+
+    // a full pedal (ratio 1.0) is allowed
+    let mut c = check(true);
+    c.engage_requested();
+    assert_eq!(c.check(&pedal(false, false, true, 0.0), true, 0), Ok(()));
+    assert_eq!(c.check(&pedal(false, true, false, 1.0), true, MS), Ok(()));
+
+    // reports: a 2-byte GLOBAL_RPT is read (fault bits in byte 0), an
+    // extended frame with its id is not
+    let mut short = CanFrame::new(GLOBAL_RPT, [0x04, 0, 0, 0, 0, 0, 0, 0]);
+    short.len = 2;
+    let mut ext = CanFrame::new(GLOBAL_RPT, [0x04, 0, 0, 0, 0, 0, 0, 0]);
+    ext.extended = true;
+    let mut one = short;
+    one.len = 1;
+    for (f, refused) in [(short, true), (ext, false), (one, false)] {
+        let mut c = check(false);
+        engaged(&mut c, 0);
+        c.on_rx(&f, 10 * MS);
+        let r = c.check(&steer(true, false, 0.0), true, 11 * MS);
+        assert_eq!(r.is_err(), refused, "{f:?}: {r:?}");
+    }
+
+    // an override reported exactly at the end of the grace after the clear
+    // is still the latched one; a nanosecond later it is the driver's
+    let latched = enc(Message::SteeringRpt(SteeringRpt {
+        status: SystemStatus {
+            override_active: true,
+            ..Default::default()
+        },
+        ..Default::default()
+    }));
+    for (late_ns, refused) in [(0, false), (1, true)] {
+        let mut c = check(false);
+        c.engage_requested();
+        assert_eq!(c.check(&steer(false, true, 0.0), true, 10 * MS), Ok(()));
+        c.on_rx(&latched, 10 * MS + OVERRIDE_GRACE_NS + late_ns);
+        let r = c.check(&steer(true, false, 0.0), true, 70 * MS);
+        assert_eq!(r.is_err(), refused, "+{late_ns} ns: {r:?}");
+    }
+}
