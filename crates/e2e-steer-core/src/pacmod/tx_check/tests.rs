@@ -533,6 +533,20 @@ fn bounds_are_inclusive_and_reports_are_read_as_the_dbc_says() {
         c.check(&steer_raw(q as i16 + 1, 3000), false, 2 * MS),
         Err(TxViolation::PositionOutOfRange { .. })
     ));
+    // while enabled, the clamp the same way (one step from 0)
+    let (m, q) = exact_bound(50);
+    for (extra, refused) in [(0, false), (1, true)] {
+        let mut c = TxCheck::new(TxCheckParams {
+            max_enabled_angle_rad: m,
+            ..base
+        });
+        engaged(&mut c, 0);
+        let r = c.check(&steer_raw_enabled((q + extra) as i16, 0), true, 34 * MS);
+        assert_eq!(r.is_err(), refused, "{q} + {extra} quanta: {r:?}");
+        if refused {
+            assert!(matches!(r, Err(TxViolation::PositionOutOfRange { .. })));
+        }
+    }
     // the tolerance is on top of the default limit (8 rad): 2 quanta more pass
     let mut c = check(false);
     let max_q = (base.max_steering_wheel_angle_rad / QUANTUM).round() as i16;
