@@ -249,7 +249,8 @@ fn every_planted_bug_is_refused_and_the_node_disengages() {
             engage: false,
             angle: |_| 0.2,
             driver_torque: false,
-            expect: |v| matches!(v, TxViolation::RotationRate { .. }),
+            // twice the parameter's 3 rad/s
+            expect: |v| matches!(v, TxViolation::RotationRate { rate_rad_s } if (rate_rad_s - 6.0).abs() < 0.002),
         },
     ];
     for case in &cases {

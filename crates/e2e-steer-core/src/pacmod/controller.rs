@@ -1086,6 +1086,244 @@ mod tests {
         assert!((rec.raw_torque + 4.5).abs() < 1e-9, "{}", rec.raw_torque);
     }
 
+    /// A driver torque while engaged at `t` (3.0 for 110 ms, over the
+    /// threshold for longer than its duration): the intervention record.
+    fn torque_intervention(ctl: &mut PacmodController, mut t: u64) -> InterventionRecord {
+        let c = ctl.codec();
+        let aux = SteeringAuxRpt {
+            raw_torque: 3.0,
+            raw_torque_valid: true,
+            ..Default::default()
+        };
+        for _ in 0..12 {
+            feed(ctl, t, true, None);
+            ctl.set_steering_setpoint(0.0, t);
+            ctl.handle_frame(&report(&c, Message::SteeringAuxRpt(aux)), t);
+            t += 10 * MS;
+        }
+        assert_eq!(ctl.state(), EngagementState::Overridden);
+        ctl.finish_intervention();
+        std::iter::from_fn(|| ctl.poll_event())
+            .find_map(|e| match e {
+                PacmodEvent::Intervention(r) => Some(r),
+                _ => None,
+            })
+            .expect("an intervention record")
+    }
+
+    /// What the node crate reads (the last reports, the counters, the next
+    /// deadline) and the position an intervention record carries.
+    #[test]
+    fn reports_counters_deadline_and_the_position_of_an_intervention() {
+        let mut ctl = PacmodController::new(PacmodParams::default(), 0);
+        assert_eq!(ctl.last_global(), None);
+        // a report too short for its id is malformed, counted
+        let mut short = report(&ctl.codec(), Message::SteeringRpt(SteeringRpt::default()));
+        short.len = 2;
+        for k in 1..=2 {
+            ctl.handle_frame(&short, 0);
+            assert_eq!(ctl.counters().rx_malformed, k);
+        }
+        let t = engage(&mut ctl, None);
+        // every frame handed out is counted
+        let before = ctl.counters().tx_frames;
+        let mut sent = 0;
+        for k in 1..=100 {
+            feed(&mut ctl, t + k * MS, true, None);
+            ctl.set_steering_setpoint(0.0, t + k * MS);
+            while ctl.poll_transmit(t + k * MS).is_some() {
+                sent += 1;
+            }
+        }
+        assert!(sent >= 3, "{sent} frames in 100 ms");
+        assert_eq!(ctl.counters().tx_frames - before, sent);
+        let t = t + 100 * MS;
+        assert_eq!(ctl.state(), EngagementState::Engaged);
+        assert_eq!(
+            ctl.counters().transitions,
+            2,
+            "disengaged -> engaging -> engaged"
+        );
+        assert!(ctl.last_global().is_some_and(|g| g.system_enabled));
+        assert!(ctl.last_steering().is_some_and(|s| s.status.enabled));
+        assert_eq!(ctl.last_aux(), None, "no aux report yet");
+        let d = ctl.next_deadline_ns();
+        assert!(
+            d > t && d <= t + 34 * MS,
+            "next deadline {d} at {t}: within the next command period"
+        );
+        ctl.set_position_m(12.5, -3.0);
+        let rec = torque_intervention(&mut ctl, t);
+        assert_eq!(rec.cause, InterventionCause::Torque);
+        assert_eq!(
+            (rec.position_x_m, rec.position_y_m),
+            (Some(12.5), Some(-3.0))
+        );
+        assert!(ctl.last_aux().is_some_and(|a| a.raw_torque == 3.0));
+        let c = ctl.counters();
+        assert_eq!(c.interventions, 1);
+        assert_eq!(
+            c.interventions_by_cause[InterventionCause::Torque.index()],
+            1
+        );
+        assert_eq!(c.interventions_by_cause.iter().sum::<u64>(), 1);
+        // a position with a non-finite coordinate is no position
+        for (x, y) in [(f64::NAN, 1.0), (1.0, f64::INFINITY)] {
+            let mut ctl = PacmodController::new(PacmodParams::default(), 0);
+            let t = engage(&mut ctl, None);
+            ctl.set_position_m(x, y);
+            let rec = torque_intervention(&mut ctl, t);
+            assert_eq!(
+                (rec.position_x_m, rec.position_y_m),
+                (None, None),
+                "{x}, {y}"
+            );
+        }
+    }
+
+    /// The setpoint is stale once older than the timeout, whenever the
+    /// controller is next polled (not only at the exact instant).
+    #[test]
+    fn a_setpoint_older_than_the_timeout_disengages_at_the_next_poll() {
+        let mut ctl = PacmodController::new(PacmodParams::default(), 0);
+        let t0 = engage(&mut ctl, None);
+        ctl.set_steering_setpoint(0.0, t0);
+        let timeout = PacmodParams::default().setpoint_timeout_ms * MS;
+        let mut polls: Vec<u64> = (1..25).map(|k| t0 + k * 10 * MS).collect();
+        polls.extend([t0 + timeout - MS, t0 + timeout + MS / 2]);
+        for t in polls {
+            feed(&mut ctl, t, true, None);
+            while ctl.poll_transmit(t).is_some() {}
+            let expect = if t > t0 + timeout {
+                EngagementState::Disengaged
+            } else {
+                EngagementState::Engaged
+            };
+            assert_eq!(
+                ctl.state(),
+                expect,
+                "{} ms after the setpoint",
+                (t - t0) / MS
+            );
+        }
+        let last = std::iter::from_fn(|| ctl.poll_event())
+            .filter_map(|e| match e {
+                PacmodEvent::Transition { cause, .. } => Some(cause),
+                _ => None,
+            })
+            .last();
+        assert_eq!(last, Some(TransitionCause::SetpointStale));
+    }
+
+    /// Engaging completes only when both GLOBAL_RPT and STEERING_RPT
+    /// (received after the enable frame) report enabled, and without an
+    /// override bit still set.
+    #[test]
+    fn engaging_needs_every_report_enabled_and_no_override() {
+        let c = PacmodController::new(PacmodParams::default(), 0).codec();
+        for (global_on, steer_on, override_bit, engaged) in [
+            (true, false, false, false),
+            (false, true, false, false),
+            (true, true, true, false),
+            (true, true, false, true),
+        ] {
+            let mut ctl = PacmodController::new(PacmodParams::default(), 0);
+            let mut t = 0;
+            while t < 300 * MS {
+                t += MS;
+                if t == 2 * MS {
+                    ctl.request_engage(t);
+                    assert_eq!(ctl.state(), EngagementState::Engaging);
+                }
+                while ctl.poll_transmit(t).is_some() {}
+                let on = t > 100 * MS;
+                ctl.handle_frame(
+                    &report(
+                        &c,
+                        Message::GlobalRpt(GlobalRpt {
+                            system_enabled: on && global_on,
+                            // latched from before (no edge for the detector)
+                            system_override_active: override_bit,
+                            ..Default::default()
+                        }),
+                    ),
+                    t,
+                );
+                ctl.handle_frame(
+                    &report(
+                        &c,
+                        Message::SteeringRpt(SteeringRpt {
+                            status: SystemStatus {
+                                enabled: on && steer_on,
+                                ..Default::default()
+                            },
+                            ..Default::default()
+                        }),
+                    ),
+                    t,
+                );
+                ctl.set_steering_setpoint(0.0, t);
+            }
+            let expect = if engaged {
+                EngagementState::Engaged
+            } else {
+                EngagementState::Engaging
+            };
+            assert_eq!(
+                ctl.state(),
+                expect,
+                "global {global_on}, steering {steer_on}, override {override_bit}"
+            );
+        }
+    }
+
+    /// Reaching Engaged (from Engaging: both armed) sends nothing at once:
+    /// the commands keep their period. Only leaving the armed states
+    /// re-sends at once (the disengage).
+    #[test]
+    fn engaged_keeps_the_command_period_and_only_a_disengage_is_urgent() {
+        let mut ctl = PacmodController::new(PacmodParams::default(), 0);
+        feed(&mut ctl, MS, false, None);
+        ctl.set_steering_setpoint(0.0, MS);
+        ctl.request_engage(MS);
+        let mut sends = Vec::new();
+        let mut engaged_at = None;
+        let mut t = MS;
+        while t < 400 * MS {
+            t += MS / 2;
+            while ctl.poll_transmit(t).is_some() {
+                sends.push(t);
+            }
+            feed(&mut ctl, t, t > 100 * MS, None);
+            ctl.set_steering_setpoint(0.0, t);
+            if engaged_at.is_none() && ctl.state() == EngagementState::Engaged {
+                engaged_at = Some(t);
+            }
+        }
+        let te = engaged_at.expect("engaged");
+        // the clear-override frame at once, then every 33 ms, through the
+        // transition to Engaged
+        let periodic: Vec<u64> = sends.iter().copied().filter(|&s| s >= 33 * MS).collect();
+        assert!(periodic.first() < Some(&te) && periodic.last() > Some(&te));
+        assert!(
+            periodic.windows(2).all(|w| w[1] - w[0] == 33 * MS),
+            "engaged at {te}: {sends:?}"
+        );
+        // a disengage goes out at once, not at the next period
+        let t_off = t + MS;
+        ctl.request_disengage(DisengageRequest::Operator, t_off);
+        let mut first = None;
+        let mut t = t_off;
+        while first.is_none() && t < t_off + 33 * MS {
+            if ctl.poll_transmit(t).is_some() {
+                first = Some(t);
+            }
+            t += MS / 2;
+        }
+        let first = first.expect("the disengage frame");
+        assert!(first - t_off <= 10 * MS, "{} ms", (first - t_off) / MS);
+    }
+
     #[test]
     fn engage_is_rejected_with_a_cause_and_frames_stay_disabled() {
         let mut ctl = PacmodController::new(PacmodParams::default(), 0);
