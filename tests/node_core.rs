@@ -154,6 +154,14 @@ impl Bench {
             .collect()
     }
 
+    /// The latest 1 Hz diagnostics snapshot.
+    fn last_diagnostics(&self) -> Option<&e2e_steer::node::Diagnostics> {
+        self.outputs.iter().rev().find_map(|o| match o {
+            NodeOutput::Diagnostics(d) => Some(&**d),
+            _ => None,
+        })
+    }
+
     fn first_disabled_cmd_after(&self, t: u64) -> Option<u64> {
         self.steering
             .iter()
@@ -374,15 +382,7 @@ fn can_bus_faults_disengage_at_once_and_other_error_frames_do_not() {
         }
         // counted either way (the 1 Hz diagnostics after the fault)
         b.drive_with(1100 * MS, 0.1);
-        let d = b
-            .outputs
-            .iter()
-            .rev()
-            .find_map(|o| match o {
-                NodeOutput::Diagnostics(d) => Some(d),
-                _ => None,
-            })
-            .expect("diagnostics");
+        let d = b.last_diagnostics().expect("diagnostics");
         assert_eq!(d.can_bus_errors + d.can_send_errors, 1, "{name}: {d:?}");
     }
 }
@@ -743,14 +743,6 @@ fn an_engage_without_the_token_is_refused_and_a_disengage_always_works() {
     assert_eq!(b.core.engage_gate().refused(), 3);
     // and /diagnostics counts them (published once a second)
     b.drive_with(1100 * MS, 0.1);
-    let d = b
-        .outputs
-        .iter()
-        .rev()
-        .find_map(|o| match o {
-            NodeOutput::Diagnostics(d) => Some(d.clone()),
-            _ => None,
-        })
-        .expect("a diagnostics snapshot");
+    let d = b.last_diagnostics().expect("a diagnostics snapshot");
     assert_eq!(d.engage_refused, 3);
 }
