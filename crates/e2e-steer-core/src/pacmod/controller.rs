@@ -1068,7 +1068,8 @@ mod tests {
             ..Default::default()
         };
         // 3.0 for 100 ms (threshold 2.0, duration 100 ms), then -4.5 and 2.5
-        for torque in [3.0; 11].into_iter().chain([-4.5, 2.5]) {
+        // (4.5 after -4.5: the same magnitude, the first one is kept)
+        for torque in [3.0; 11].into_iter().chain([-4.5, 4.5, 2.5]) {
             feed(&mut ctl, t, true, None);
             ctl.set_steering_setpoint(0.0, t);
             ctl.handle_frame(&report(&c, Message::SteeringAuxRpt(aux(torque))), t);
@@ -1117,14 +1118,31 @@ mod tests {
     fn reports_counters_deadline_and_the_position_of_an_intervention() {
         let mut ctl = PacmodController::new(PacmodParams::default(), 0);
         assert_eq!(ctl.last_global(), None);
-        // a report too short for its id is malformed, counted
+        // a report too short for its id is malformed, an unknown id ignored;
+        // both counted, as every frame
         let mut short = report(&ctl.codec(), Message::SteeringRpt(SteeringRpt::default()));
         short.len = 2;
         for k in 1..=2 {
             ctl.handle_frame(&short, 0);
-            assert_eq!(ctl.counters().rx_malformed, k);
+            ctl.handle_frame(&CanFrame::new(0x7FF, [0; 8]), 0);
+            let c = ctl.counters();
+            assert_eq!((c.rx_malformed, c.rx_ignored, c.rx_frames), (k, k, 2 * k));
         }
+        // a rejected engage is counted
+        ctl.request_engage(0);
+        assert_eq!(ctl.counters().engage_rejected, 1);
+        while ctl.poll_event().is_some() {}
         let t = engage(&mut ctl, None);
+        let engaged_at = std::iter::from_fn(|| ctl.poll_event())
+            .find_map(|e| match e {
+                PacmodEvent::Transition {
+                    t_ns,
+                    to: EngagementState::Engaged,
+                    ..
+                } => Some(t_ns),
+                _ => None,
+            })
+            .expect("the transition to Engaged");
         // every frame handed out is counted
         let before = ctl.counters().tx_frames;
         let mut sent = 0;
@@ -1159,6 +1177,17 @@ mod tests {
             (rec.position_x_m, rec.position_y_m),
             (Some(12.5), Some(-3.0))
         );
+        assert_eq!(
+            rec.engaged_for_ns,
+            rec.t_ns - engaged_at,
+            "engaged since {engaged_at}"
+        );
+        // the parameters it was made with
+        let p = PacmodParams {
+            rotation_rate_rad_s: 2.5,
+            ..Default::default()
+        };
+        assert_eq!(PacmodController::new(p.clone(), 0).params(), &p);
         assert!(ctl.last_aux().is_some_and(|a| a.raw_torque == 3.0));
         let c = ctl.counters();
         assert_eq!(c.interventions, 1);
@@ -1190,7 +1219,7 @@ mod tests {
         ctl.set_steering_setpoint(0.0, t0);
         let timeout = PacmodParams::default().setpoint_timeout_ms * MS;
         let mut polls: Vec<u64> = (1..25).map(|k| t0 + k * 10 * MS).collect();
-        polls.extend([t0 + timeout - MS, t0 + timeout + MS / 2]);
+        polls.extend([t0 + timeout - MS, t0 + timeout, t0 + timeout + MS / 2]);
         for t in polls {
             feed(&mut ctl, t, true, None);
             while ctl.poll_transmit(t).is_some() {}
@@ -1213,6 +1242,122 @@ mod tests {
             })
             .last();
         assert_eq!(last, Some(TransitionCause::SetpointStale));
+    }
+
+    /// An engage that does not complete times out at the first poll after
+    /// the timeout (not only at the exact instant), and a report received
+    /// at the very instant the enable frame went out does not count.
+    #[test]
+    fn engage_times_out_at_the_next_poll_and_needs_reports_after_the_enable() {
+        let mut ctl = PacmodController::new(PacmodParams::default(), 0);
+        feed(&mut ctl, MS, false, None);
+        ctl.set_steering_setpoint(0.0, MS);
+        ctl.request_engage(5 * MS);
+        assert_eq!(ctl.state(), EngagementState::Engaging);
+        let timeout = PacmodParams::default().engage_timeout_ms * MS;
+        let mut t = 5 * MS + MS / 2;
+        while t < 5 * MS + timeout + 20 * MS {
+            feed(&mut ctl, t, false, None);
+            ctl.set_steering_setpoint(0.0, t);
+            while ctl.poll_transmit(t).is_some() {}
+            let expect = if t > 5 * MS + timeout {
+                EngagementState::Disengaged
+            } else {
+                EngagementState::Engaging
+            };
+            assert_eq!(ctl.state(), expect, "{} us", t / 1000);
+            t += 10 * MS;
+        }
+        // reports at the instant of the enable frame are not yet "after" it
+        let mut ctl = PacmodController::new(PacmodParams::default(), 0);
+        let c = ctl.codec();
+        feed(&mut ctl, MS, false, None);
+        ctl.set_steering_setpoint(0.0, MS);
+        ctl.request_engage(MS);
+        let mut t = MS;
+        let mut enable_at = None;
+        while enable_at.is_none() && t < 200 * MS {
+            t += MS;
+            ctl.set_steering_setpoint(0.0, t);
+            while let Some(f) = ctl.poll_transmit(t) {
+                if let Ok(Message::SteeringCmd(cmd)) = c.decode(&f) {
+                    if cmd.flags.enable {
+                        enable_at = Some(t);
+                    }
+                }
+            }
+            if enable_at.is_none() {
+                feed(&mut ctl, t, false, None);
+            }
+        }
+        let te = enable_at.expect("the enable frame");
+        feed(&mut ctl, te, true, None);
+        assert_eq!(ctl.state(), EngagementState::Engaging, "reports at {te}");
+        feed(&mut ctl, te + 1, true, None);
+        assert_eq!(ctl.state(), EngagementState::Engaged);
+    }
+
+    /// Engaged, a frame that goes out late slews over the whole gap (up to
+    /// two periods): 50 ms at 3 rad/s is 0.15 rad.
+    #[test]
+    fn a_late_frame_slews_over_the_whole_gap() {
+        let mut ctl = PacmodController::new(PacmodParams::default(), 0);
+        let c = ctl.codec();
+        let mut t = engage(&mut ctl, None);
+        let mut last_tx = None;
+        for _ in 0..40 {
+            t += MS;
+            feed(&mut ctl, t, true, None);
+            ctl.set_steering_setpoint(0.0, t);
+            while ctl.poll_transmit(t).is_some() {
+                last_tx = Some(t);
+            }
+        }
+        let t_last = last_tx.expect("a frame");
+        assert!(ctl.commanded_position_rad().abs() < 1e-9);
+        let t_s = t_last + 50 * MS;
+        feed(&mut ctl, t_s, true, None);
+        ctl.set_steering_setpoint(1.0, t_s);
+        let f = ctl.poll_transmit(t_s).expect("the fresh setpoint at once");
+        let Ok(Message::SteeringCmd(cmd)) = c.decode(&f) else {
+            panic!("{f:?}")
+        };
+        assert!((cmd.position_rad - 0.15).abs() < 2e-3, "{cmd:?}");
+    }
+
+    /// A setpoint expected around the next periodic frame makes that frame
+    /// go out early (so the setpoint finds the bus free).
+    #[test]
+    fn an_expected_setpoint_moves_the_periodic_frame_ahead() {
+        let first_after = |expect: bool| {
+            let mut ctl = PacmodController::new(PacmodParams::default(), 0);
+            let mut t = engage(&mut ctl, None);
+            let mut last = 0;
+            for _ in 0..40 {
+                t += MS;
+                feed(&mut ctl, t, true, None);
+                ctl.set_steering_setpoint(0.0, t);
+                while ctl.poll_transmit(t).is_some() {
+                    last = t;
+                }
+            }
+            // the next periodic frame is due at last + 33 ms
+            let due = last + 33 * MS;
+            if expect {
+                ctl.expect_steering_setpoint(due - 2 * MS, due + 2 * MS, t);
+            }
+            loop {
+                t += MS / 4;
+                feed(&mut ctl, t, true, None);
+                if ctl.poll_transmit(t).is_some() {
+                    return (t, due);
+                }
+            }
+        };
+        let (plain, due) = first_after(false);
+        assert_eq!(plain, due, "periodic");
+        let (early, _) = first_after(true);
+        assert!(early < plain, "{early} vs {plain}");
     }
 
     /// Engaging completes only when both GLOBAL_RPT and STEERING_RPT
