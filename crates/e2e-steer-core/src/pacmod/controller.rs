@@ -1058,45 +1058,31 @@ mod tests {
     #[test]
     fn the_intervention_record_keeps_the_largest_torque() {
         let mut ctl = PacmodController::new(PacmodParams::default(), 0);
-        let c = ctl.codec();
-        let mut t = engage(&mut ctl, None);
+        let t = engage(&mut ctl, None);
         assert_eq!(ctl.state(), EngagementState::Engaged);
-        while ctl.poll_event().is_some() {}
-        let aux = |raw_torque: f64| SteeringAuxRpt {
-            raw_torque,
-            raw_torque_valid: true,
-            ..Default::default()
-        };
         // 3.0 for 100 ms (threshold 2.0, duration 100 ms), then -4.5 and 2.5
         // (4.5 after -4.5: the same magnitude, the first one is kept)
-        for torque in [3.0; 11].into_iter().chain([-4.5, 4.5, 2.5]) {
-            feed(&mut ctl, t, true, None);
-            ctl.set_steering_setpoint(0.0, t);
-            ctl.handle_frame(&report(&c, Message::SteeringAuxRpt(aux(torque))), t);
-            t += 10 * MS;
-        }
-        assert_eq!(ctl.state(), EngagementState::Overridden);
-        ctl.finish_intervention();
-        let rec = std::iter::from_fn(|| ctl.poll_event())
-            .find_map(|e| match e {
-                PacmodEvent::Intervention(r) => Some(r),
-                _ => None,
-            })
-            .expect("an intervention record");
+        let torques: Vec<f64> = [3.0; 11].into_iter().chain([-4.5, 4.5, 2.5]).collect();
+        let rec = torque_intervention(&mut ctl, t, &torques);
         assert_eq!(rec.cause, InterventionCause::Torque);
         assert!((rec.raw_torque + 4.5).abs() < 1e-9, "{}", rec.raw_torque);
     }
 
-    /// A driver torque while engaged at `t` (3.0 for 110 ms, over the
-    /// threshold for longer than its duration): the intervention record.
-    fn torque_intervention(ctl: &mut PacmodController, mut t: u64) -> InterventionRecord {
+    /// Driver torques while engaged, one aux report every 10 ms from `t`
+    /// (an override once over the threshold for longer than its duration):
+    /// the intervention record.
+    fn torque_intervention(
+        ctl: &mut PacmodController,
+        mut t: u64,
+        torques: &[f64],
+    ) -> InterventionRecord {
         let c = ctl.codec();
-        let aux = SteeringAuxRpt {
-            raw_torque: 3.0,
-            raw_torque_valid: true,
-            ..Default::default()
-        };
-        for _ in 0..12 {
+        for &raw_torque in torques {
+            let aux = SteeringAuxRpt {
+                raw_torque,
+                raw_torque_valid: true,
+                ..Default::default()
+            };
             feed(ctl, t, true, None);
             ctl.set_steering_setpoint(0.0, t);
             ctl.handle_frame(&report(&c, Message::SteeringAuxRpt(aux)), t);
@@ -1171,7 +1157,7 @@ mod tests {
             "next deadline {d} at {t}: within the next command period"
         );
         ctl.set_position_m(12.5, -3.0);
-        let rec = torque_intervention(&mut ctl, t);
+        let rec = torque_intervention(&mut ctl, t, &[3.0; 12]);
         assert_eq!(rec.cause, InterventionCause::Torque);
         assert_eq!(
             (rec.position_x_m, rec.position_y_m),
@@ -1201,7 +1187,7 @@ mod tests {
             let mut ctl = PacmodController::new(PacmodParams::default(), 0);
             let t = engage(&mut ctl, None);
             ctl.set_position_m(x, y);
-            let rec = torque_intervention(&mut ctl, t);
+            let rec = torque_intervention(&mut ctl, t, &[3.0; 12]);
             assert_eq!(
                 (rec.position_x_m, rec.position_y_m),
                 (None, None),
@@ -1303,17 +1289,8 @@ mod tests {
     fn a_late_frame_slews_over_the_whole_gap() {
         let mut ctl = PacmodController::new(PacmodParams::default(), 0);
         let c = ctl.codec();
-        let mut t = engage(&mut ctl, None);
-        let mut last_tx = None;
-        for _ in 0..40 {
-            t += MS;
-            feed(&mut ctl, t, true, None);
-            ctl.set_steering_setpoint(0.0, t);
-            while ctl.poll_transmit(t).is_some() {
-                last_tx = Some(t);
-            }
-        }
-        let t_last = last_tx.expect("a frame");
+        let t = engage(&mut ctl, None);
+        let (_, t_last) = run_engaged(&mut ctl, t, 40);
         assert!(ctl.commanded_position_rad().abs() < 1e-9);
         let t_s = t_last + 50 * MS;
         feed(&mut ctl, t_s, true, None);
@@ -1325,22 +1302,29 @@ mod tests {
         assert!((cmd.position_rad - 0.15).abs() < 2e-3, "{cmd:?}");
     }
 
+    /// `ms` more milliseconds engaged from `t` (reports, a 0 setpoint and
+    /// polls every ms): the time then, and of the last frame sent.
+    fn run_engaged(ctl: &mut PacmodController, mut t: u64, ms: u64) -> (u64, u64) {
+        let mut last = None;
+        for _ in 0..ms {
+            t += MS;
+            feed(ctl, t, true, None);
+            ctl.set_steering_setpoint(0.0, t);
+            while ctl.poll_transmit(t).is_some() {
+                last = Some(t);
+            }
+        }
+        (t, last.expect("a frame"))
+    }
+
     /// A setpoint expected around the next periodic frame makes that frame
     /// go out early (so the setpoint finds the bus free).
     #[test]
     fn an_expected_setpoint_moves_the_periodic_frame_ahead() {
         let first_after = |expect: bool| {
             let mut ctl = PacmodController::new(PacmodParams::default(), 0);
-            let mut t = engage(&mut ctl, None);
-            let mut last = 0;
-            for _ in 0..40 {
-                t += MS;
-                feed(&mut ctl, t, true, None);
-                ctl.set_steering_setpoint(0.0, t);
-                while ctl.poll_transmit(t).is_some() {
-                    last = t;
-                }
-            }
+            let t = engage(&mut ctl, None);
+            let (mut t, last) = run_engaged(&mut ctl, t, 40);
             // the next periodic frame is due at last + 33 ms
             let due = last + 33 * MS;
             if expect {
