@@ -8,5 +8,7 @@
 #       E2E_STEER_PYTHON=.venv/bin/python scripts/soak.sh        # the issue's hour
 #
 # E2E_STEER_SOAK_STRICT=1 also fails on any gap over 40 ms between
-# STEERING_CMD frames.
+# STEERING_CMD frames. E2E_STEER_SOAK_RT_PRIO=40 runs the node alone
+# SCHED_FIFO 40 (the unit's real-time option; the camera publisher and the
+# observer stay ordinary processes).
 exec "$(dirname "${BASH_SOURCE[0]}")/dds-test.sh" soak "$@"

@@ -17,7 +17,8 @@
 //! cleanly. The gaps over 40 ms are printed with their times; they are
 //! asserted to be none only with `E2E_STEER_SOAK_STRICT=1` (the issue's
 //! target; on a shared 2-core CI machine other jobs cause them too), which
-//! also requires every override to find the node engaged.
+//! also requires every override to find the node engaged. With
+//! `E2E_STEER_SOAK_RT_PRIO=N` the node alone runs SCHED_FIFO N (`chrt`).
 //!
 //! DDS: `#[ignore]`d for a plain `cargo test`; `scripts/soak.sh` runs it in
 //! a loopback-only network namespace.
@@ -150,9 +151,30 @@ fn soak() {
     std::fs::write(&params, serde_yaml_ng::to_string(&doc).expect("YAML")).expect("write");
 
     let node_log = d.join("node.log");
+    // E2E_STEER_SOAK_RT_PRIO=N: the node alone SCHED_FIFO N, as the unit's
+    // `CPUSchedulingPolicy=fifo` would run it; the Cyclone peers (the
+    // camera and the observer) stay ordinary processes, as a camera driver
+    // and a logger on the car would be.
+    let rt_prio = std::env::var("E2E_STEER_SOAK_RT_PRIO").ok();
+    let mut cmd = match &rt_prio {
+        Some(prio) => {
+            let mut c = Command::new("chrt");
+            c.args(["-f", prio.as_str()])
+                .arg(env!("CARGO_BIN_EXE_e2e-steer"));
+            c
+        }
+        None => Command::new(env!("CARGO_BIN_EXE_e2e-steer")),
+    };
+    println!(
+        "node: {}",
+        rt_prio
+            .as_ref()
+            .map_or("SCHED_OTHER (inherited)".to_string(), |p| format!(
+                "SCHED_FIFO {p} (chrt)"
+            ))
+    );
     let mut node = Proc(
-        Command::new(env!("CARGO_BIN_EXE_e2e-steer"))
-            .args(["run", "--params"])
+        cmd.args(["run", "--params"])
             .arg(&params)
             .arg("--sim-pacmod")
             .env("ROS_DOMAIN_ID", DOMAIN)
