@@ -4,7 +4,7 @@
 #   qemu-system-x86      the SocketCAN tests boot a throw-away VM with vcan
 #   busybox-static       the VM's userland (the runner fetches it itself if absent)
 #   iproute2             network namespaces for every DDS test (loopback only)
-#   systemd              systemd-analyze verify of the unit file
+#   systemd              systemd-analyze verify of the unit file; systemd as PID 1 (scripts/systemd-test.sh)
 #   fonts-dejavu-core    text in the replay report's plots
 #   xz-utils, util-linux the VM runner (kernel unpacking, flock)
 #   g++                  libFuzzer (C++, built by the libfuzzer-sys crate) for scripts/fuzz.sh

@@ -56,6 +56,9 @@ cargo check --locked --no-default-features --features humble
 step "systemd unit (systemd-analyze verify)"
 scripts/verify-systemd.sh
 
+step "the unit under a real systemd (PID 1 in its own namespaces): READY, watchdog, SIGKILL, SIGTERM, start limit"
+scripts/systemd-test.sh
+
 step "SocketCAN tests inside a qemu VM with vcan"
 scripts/vm-tests.sh
 
