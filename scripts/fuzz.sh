@@ -11,6 +11,9 @@
 #       the short run of CI: instruments the project's own crates only and
 #       reuses every dependency of the `cargo test` build (below)
 #   scripts/fuzz.sh --build-only
+#   scripts/fuzz.sh [--ci] --no-build ...
+#       run the targets built before (e.g. several runs on several cores,
+#       each with its own targets, after one --build-only)
 #   scripts/fuzz.sh --list
 #
 # CI (scripts/test.sh) runs `scripts/fuzz.sh --ci --seconds 5` after
@@ -49,6 +52,7 @@ seconds=60
 runs=""
 list=0
 build_only=0
+no_build=0
 ci=0
 targets=()
 while [[ $# -gt 0 ]]; do
@@ -59,8 +63,9 @@ while [[ $# -gt 0 ]]; do
     --runs=*) runs="${1#*=}"; shift ;;
     --list) list=1; shift ;;
     --build-only) build_only=1; shift ;;
+    --no-build) no_build=1; shift ;;
     --ci) ci=1; shift ;;
-    -h|--help) sed -n '2,42p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,45p' "$0"; exit 0 ;;
     -*) echo "fuzz.sh: unknown option $1" >&2; exit 2 ;;
     *) targets+=("$1"); shift ;;
   esac
@@ -91,7 +96,7 @@ sancov="--cfg fuzzing -Clink-dead-code -Cpasses=sancov-module \
 t0=$SECONDS
 mkdir -p fuzz/logs
 if [[ $ci == 1 ]]; then
-  echo "fuzz.sh: building the fuzz targets, the project's crates instrumented (scripts/build-own-instrumented.sh target/fuzz-ci; log fuzz/logs/build.log)" >&2
+  [[ $no_build == 1 ]] || echo "fuzz.sh: building the fuzz targets, the project's crates instrumented (scripts/build-own-instrumented.sh target/fuzz-ci; log fuzz/logs/build.log)" >&2
   bindir=$root/target/fuzz-ci/debug
   # with e2e-steer and e2e-steer-core and a test target, cargo resolves the
   # features as `cargo test` did (fuzz/tests/targets_built.rs), and the
@@ -99,12 +104,17 @@ if [[ $ci == 1 ]]; then
   build=(env E2E_STEER_OWN_TESTS=0 scripts/build-own-instrumented.sh target/fuzz-ci "$sancov"
     build --locked -p e2e-steer -p e2e-steer-core -p e2e-steer-fuzz --test targets_built)
 else
-  echo "fuzz.sh: building the fuzz targets, every crate instrumented (cargo build --target $triple -p e2e-steer-fuzz into fuzz/target; log fuzz/logs/build.log)" >&2
+  [[ $no_build == 1 ]] || echo "fuzz.sh: building the fuzz targets, every crate instrumented (cargo build --target $triple -p e2e-steer-fuzz into fuzz/target; log fuzz/logs/build.log)" >&2
   bindir=$root/fuzz/target/$triple/debug
   build=(env RUSTFLAGS="$sancov" CARGO_TARGET_DIR="$root/fuzz/target" \
     cargo build --locked -p e2e-steer-fuzz --target "$triple" --bins)
 fi
-if ! nice "${build[@]}" > fuzz/logs/build.log 2>&1; then
+if [[ $no_build == 1 ]]; then
+  echo "fuzz.sh: --no-build: running the targets in $bindir" >&2
+  for t in "${targets[@]}"; do
+    [[ -x "$bindir/$t" ]] || { echo "fuzz.sh: $bindir/$t not built (run with --build-only first)" >&2; exit 1; }
+  done
+elif ! nice "${build[@]}" > fuzz/logs/build.log 2>&1; then
   tail -n 30 fuzz/logs/build.log >&2
   echo "fuzz.sh: the build failed (fuzz/logs/build.log)" >&2
   exit 1

@@ -384,6 +384,30 @@ enum VcanFault {
     /// controller's driver would report it), then a restarted one 500 ms
     /// later; the bus itself keeps working (vcan has no controller).
     BusOff,
+    /// The VM's wall clock (CLOCK_REALTIME, as `date -s` sets it) stepped
+    /// an hour forward, then 500 ms later an hour back: the core, the
+    /// adapter and their timers run on the monotonic clock, so nothing
+    /// may change (no disengage, no gap in the commands).
+    ClockStep,
+}
+
+/// Steps CLOCK_REALTIME by `by_s` seconds (root, in the VM).
+fn step_wall_clock(by_s: i64) {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime / clock_settime with a valid timespec.
+    unsafe {
+        assert_eq!(libc::clock_gettime(libc::CLOCK_REALTIME, &mut ts), 0);
+        ts.tv_sec += by_s;
+        assert_eq!(
+            libc::clock_settime(libc::CLOCK_REALTIME, &ts),
+            0,
+            "clock_settime: {}",
+            std::io::Error::last_os_error()
+        );
+    }
 }
 
 /// Issue 17, item 2, the CAN rows over real SocketCAN: the node core
@@ -404,6 +428,12 @@ async fn node_core_survives_the_can_interface_going_down_and_up() {
 #[ignore = "needs vcan: scripts/vm-tests.sh runs it in a qemu VM"]
 async fn node_core_disengages_at_once_on_a_bus_off_error_frame() {
     node_core_on_vcan0(VcanFault::BusOff).await;
+}
+
+#[tokio::test]
+#[ignore = "needs vcan: scripts/vm-tests.sh runs it in a qemu VM"]
+async fn node_core_does_not_notice_the_wall_clock_stepping() {
+    node_core_on_vcan0(VcanFault::ClockStep).await;
 }
 
 async fn node_core_on_vcan0(fault: VcanFault) {
@@ -526,6 +556,7 @@ async fn node_core_on_vcan0(fault: VcanFault) {
     tokio::task::spawn_blocking(move || match fault {
         VcanFault::LinkDown => ip(&["link", "set", "vcan0", "down"]),
         VcanFault::BusOff => error_frame(class::BUS_OFF),
+        VcanFault::ClockStep => step_wall_clock(3600),
     })
     .await
     .unwrap();
@@ -534,6 +565,7 @@ async fn node_core_on_vcan0(fault: VcanFault) {
     tokio::task::spawn_blocking(move || match fault {
         VcanFault::LinkDown => ip(&["link", "set", "vcan0", "up"]),
         VcanFault::BusOff => error_frame(class::RESTARTED),
+        VcanFault::ClockStep => step_wall_clock(-3600),
     })
     .await
     .unwrap();
@@ -575,6 +607,47 @@ async fn node_core_on_vcan0(fault: VcanFault) {
         cmds.iter().any(|c| c.1 && c.0 < down_ns),
         "engaged before the link went down"
     );
+    if fault == VcanFault::ClockStep {
+        // nothing may change: engaged throughout, the command period kept
+        let disengages: Vec<_> = outputs
+            .iter()
+            .filter(|(_, o)| {
+                matches!(
+                    o,
+                    NodeOutput::Disengaged { .. }
+                        | NodeOutput::Pacmod(PacmodEvent::Transition {
+                            from: EngagementState::Engaged,
+                            ..
+                        })
+                )
+            })
+            .filter(|(t, _)| *t < reengage_ns)
+            .collect();
+        let window: Vec<&(u64, bool)> = cmds
+            .iter()
+            .filter(|c| c.0 >= at(1500) && c.0 <= at(3500))
+            .collect();
+        let max_gap_ms = window
+            .windows(2)
+            .map(|w| (w[1].0 - w[0].0) as f64 * 1e-6)
+            .fold(0.0, f64::max);
+        let all_enabled = window.iter().all(|c| c.1);
+        println!(
+            "| clock: the VM's wall clock stepped 1 h forward, 500 ms later 1 h back (clock_settime, VM) | - | - | `none` ({} disengages) | {} (STEERING_CMD max gap {max_gap_ms:.1} ms from 0.5 s before to 1 s after, ENABLE=1 throughout: {all_enabled}) |",
+            disengages.len(),
+            if disengages.is_empty() && all_enabled && max_gap_ms < 100.0 && window.len() > 40 { "pass" } else { "FAIL" }
+        );
+        assert!(disengages.is_empty(), "disengaged: {disengages:?}");
+        assert!(window.len() > 40, "{} commands in 2 s", window.len());
+        assert!(all_enabled, "ENABLE=0 around the clock step");
+        // the emulated VM's own scheduling gaps stay well under 100 ms; a
+        // timer on the wall clock would sleep an hour (or fire at once)
+        assert!(
+            max_gap_ms < 100.0,
+            "a {max_gap_ms:.1} ms gap around the clock step"
+        );
+        return;
+    }
     let detect = outputs.iter().find_map(|(t, o)| match o {
         NodeOutput::Pacmod(PacmodEvent::Transition {
             t_ns,
@@ -598,6 +671,7 @@ async fn node_core_on_vcan0(fault: VcanFault) {
     let expected = match fault {
         VcanFault::LinkDown => CanBusFault::InterfaceDown,
         VcanFault::BusOff => CanBusFault::BusOff,
+        VcanFault::ClockStep => unreachable!("checked above"),
     };
     let node_cause = outputs.iter().find_map(|(_, o)| match o {
         NodeOutput::Disengaged { t_ns, cause } if *t_ns >= down_ns => Some(*cause),
@@ -624,6 +698,7 @@ async fn node_core_on_vcan0(fault: VcanFault) {
     let row = match fault {
         VcanFault::LinkDown => "CAN: vcan0 down 500 ms, then up (ip link, VM)",
         VcanFault::BusOff => "CAN: a bus-off error frame on vcan0, restarted 500 ms later (VM)",
+        VcanFault::ClockStep => unreachable!("checked above"),
     };
     println!(
         "| {row} | {:.1} | first frame {:.1} ms after the end: ENABLE={} | `{cause:?}` / `{node_cause:?}` | {} |",
