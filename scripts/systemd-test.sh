@@ -8,8 +8,9 @@
 #   2. a missed watchdog ping (the node SIGSTOPped): systemd's watchdog
 #      (WatchdogSec=2s) kills it and Restart=on-failure starts a new one;
 #   3. SIGKILL: restarted after RestartSec;
-#   4. systemctl stop (SIGTERM): the node disengages, writes its run report
-#      and exits 0 within TimeoutStopSec, and is not restarted;
+#   4. systemctl stop (SIGTERM): the node writes its run report and exits
+#      0 within TimeoutStopSec, and is not restarted (that its shutdown puts
+#      the disengage on the wire first is the live::control_loop unit test);
 #   5. a bad parameters file: the node names the key and exits 1, five
 #      failed starts, then the start limit (StartLimitBurst=5) stops the
 #      restarts.
