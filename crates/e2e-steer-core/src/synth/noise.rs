@@ -22,7 +22,10 @@ pub fn unit_f32(h: u64) -> f32 {
 pub struct NoiseTile {
     size: usize,
     mask: usize,
-    texels: Vec<f32>,
+    /// The texels with one wrapped column and row appended (`size + 1`
+    /// texels a row): a bilinear sample reads `[i]`, `[i + 1]`,
+    /// `[i + stride]`, `[i + stride + 1]` with no wrap of its own.
+    padded: Vec<f32>,
 }
 
 impl NoiseTile {
@@ -56,10 +59,14 @@ impl NoiseTile {
                 texels[y * size + x] = top + (bot - top) * ty;
             }
         }
+        let stride = size + 1;
+        let padded = (0..stride * stride)
+            .map(|i| texels[(i / stride % size) * size + i % stride % size])
+            .collect();
         Self {
             size,
             mask: size - 1,
-            texels,
+            padded,
         }
     }
 
@@ -71,17 +78,18 @@ impl NoiseTile {
     /// Bilinear sample at texel coordinates (wraps; any finite value).
     #[inline]
     pub fn sample(&self, x: f32, y: f32) -> f32 {
-        let (fx, fy) = (x.floor(), y.floor());
-        let (tx, ty) = (x - fx, y - fy);
+        let (xi, tx) = floor_split(x);
+        let (yi, ty) = floor_split(y);
         // two's complement & (size - 1) is rem_euclid for a power of two
-        let x0 = (fx as i64 as usize) & self.mask;
-        let y0 = (fy as i64 as usize) & self.mask;
-        let x1 = (x0 + 1) & self.mask;
-        let y1 = (y0 + 1) & self.mask;
-        let a = self.texels[y0 * self.size + x0];
-        let b = self.texels[y0 * self.size + x1];
-        let c = self.texels[y1 * self.size + x0];
-        let d = self.texels[y1 * self.size + x1];
+        let x0 = (xi as usize) & self.mask;
+        let y0 = (yi as usize) & self.mask;
+        let stride = self.size + 1;
+        let i = y0 * stride + x0;
+        let Some(q) = self.padded.get(i..i + stride + 2) else {
+            return 0.0;
+        };
+        let (a, b) = (q[0], q[1]);
+        let (c, d) = (q[stride], q[stride + 1]);
         let top = a + (b - a) * tx;
         let bot = c + (d - c) * tx;
         top + (bot - top) * ty
@@ -92,8 +100,37 @@ impl NoiseTile {
     pub fn nearest(&self, x: i64, y: i64) -> f32 {
         let xi = (x as usize) & self.mask;
         let yi = (y as usize) & self.mask;
-        self.texels[yi * self.size + xi]
+        self.texel(xi, yi)
     }
+
+    /// Texel (`x`, `y`), both below `size`.
+    fn texel(&self, x: usize, y: usize) -> f32 {
+        self.padded
+            .get(y * (self.size + 1) + x)
+            .copied()
+            .unwrap_or(0.0)
+    }
+}
+
+/// `(floor(x) as i64, x - floor(x))`, exactly as `f32::floor` gives them,
+/// without the libm call that `floor` is on baseline x86-64 (no SSE4.1):
+/// the truncation towards zero, one less for a negative non-integer. NaN
+/// gives `(0, NaN)`, as `x.floor() as i64` and `x - x.floor()` do; the
+/// `+ 0.0` turns `-0.0`'s fraction into `+0.0`, as `-0.0 - -0.0` is.
+#[inline(always)]
+pub fn floor_split(x: f32) -> (i64, f32) {
+    let t = x as i64;
+    let f = t - i64::from((t as f32) > x);
+    (f, (x - f as f32) + 0.0)
+}
+
+/// `x.round() as u8` for `x` in [0, 255] (or NaN, which gives 0), without
+/// the libm call: the truncation, plus one when the fraction is at least
+/// one half (round half away from zero; the fraction is exact).
+#[inline(always)]
+pub fn round_u8(x: f32) -> u8 {
+    let t = x as u8;
+    t + u8::from(x - f32::from(t) >= 0.5)
 }
 
 fn smooth(t: f32) -> f32 {
@@ -109,11 +146,83 @@ mod tests {
         let a = NoiseTile::new(7, 64, 8);
         let b = NoiseTile::new(7, 64, 8);
         let c = NoiseTile::new(8, 64, 8);
-        assert_eq!(a.texels, b.texels);
-        assert_ne!(a.texels, c.texels);
-        assert!(a.texels.iter().all(|v| (0.0..=1.0).contains(v)));
+        assert_eq!(a.padded, b.padded);
+        assert_ne!(a.padded, c.padded);
+        assert!(a.padded.iter().all(|v| (0.0..=1.0).contains(v)));
         // wraps: one full period away is the same value
         let s = a.size() as f32;
         assert!((a.sample(3.25, -7.5) - a.sample(3.25 + s, -7.5 + s)).abs() < 1e-5);
+    }
+
+    /// The sample as it was written before the padded layout and
+    /// `floor_split`: `f32::floor` and four masked lookups.
+    fn sample_reference(t: &NoiseTile, x: f32, y: f32) -> f32 {
+        let (fx, fy) = (x.floor(), y.floor());
+        let (tx, ty) = (x - fx, y - fy);
+        let x0 = (fx as i64 as usize) & t.mask;
+        let y0 = (fy as i64 as usize) & t.mask;
+        let x1 = (x0 + 1) & t.mask;
+        let y1 = (y0 + 1) & t.mask;
+        let a = t.texel(x0, y0);
+        let b = t.texel(x1, y0);
+        let c = t.texel(x0, y1);
+        let d = t.texel(x1, y1);
+        let top = a + (b - a) * tx;
+        let bot = c + (d - c) * tx;
+        top + (bot - top) * ty
+    }
+
+    #[test]
+    fn sample_is_bit_identical_to_floor_and_masked_lookups() {
+        let t = NoiseTile::new(3, 16, 4);
+        let mut h = 1u64;
+        let mut coords = vec![0.0f32, -0.0, 15.0, 16.0, -16.0, 15.999_999, -1e-7, 1e-7];
+        coords.extend([0.5f32, -0.5, 8_388_607.5, -8_388_607.5, 3.0e9, -3.0e9]);
+        for _ in 0..20_000 {
+            h = hash64(h);
+            let mag = [1.0f32, 40.0, 1.0e4, 1.0e7][(h & 3) as usize];
+            coords.push((unit_f32(h) - 0.5) * 2.0 * mag);
+        }
+        for pair in coords.windows(2) {
+            let (x, y) = (pair[0], pair[1]);
+            assert_eq!(
+                t.sample(x, y).to_bits(),
+                sample_reference(&t, x, y).to_bits(),
+                "({x}, {y})"
+            );
+        }
+    }
+
+    #[test]
+    fn floor_split_and_round_u8_match_the_libm_functions() {
+        let mut h = 7u64;
+        let mut xs = vec![
+            0.0f32,
+            -0.0,
+            0.5,
+            -0.5,
+            0.499_999_97,
+            254.5,
+            255.0,
+            -1.5,
+            f32::NAN,
+        ];
+        for _ in 0..100_000 {
+            h = hash64(h);
+            xs.push((unit_f32(h) - 0.25) * 2000.0);
+            xs.push(unit_f32(h >> 7) * 255.0);
+        }
+        for &x in &xs {
+            let (i, fr) = floor_split(x);
+            assert_eq!(i, x.floor() as i64, "{x}");
+            assert_eq!(fr.to_bits(), (x - x.floor()).to_bits(), "{x}");
+            if x.is_nan() || (0.0..=255.0).contains(&x) {
+                assert_eq!(round_u8(x), x.round() as u8, "{x}");
+            }
+        }
+        // the halves round away from zero
+        for k in 0..255u8 {
+            assert_eq!(round_u8(f32::from(k) + 0.5), k + 1);
+        }
     }
 }

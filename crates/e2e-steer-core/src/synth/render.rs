@@ -14,7 +14,7 @@
 //! in [`Renderer::new`].
 
 use super::camera::CameraModel;
-use super::noise::{hash64, unit_f32, NoiseTile};
+use super::noise::{hash64, round_u8, unit_f32, NoiseTile};
 use super::road::{CentreLine, RoadScene};
 
 /// The look of a drive: everything that is fixed for a whole sequence.
@@ -179,6 +179,8 @@ pub struct Renderer {
     /// half-size frame that is upscaled into the output.
     out_cam: CameraModel,
     half: Option<HalfRes>,
+    /// One row of linear pixel values before the conversion to 8 bits.
+    row_f32: Vec<f32>,
 }
 
 /// Half-resolution rendering: the frame is rendered at half size and
@@ -317,6 +319,7 @@ impl Renderer {
             centre: CentreLine::default(),
             out_cam,
             half,
+            row_f32: vec![0.0; w * 3],
         }
     }
 
@@ -379,7 +382,37 @@ impl Renderer {
         true
     }
 
+    /// [`Self::render_view`] without the fill: the pixels outside `window`
+    /// are left as they are (a caller that keeps its frame buffer fills
+    /// them once). Returns `false` (and leaves `out` alone) if `out` has
+    /// the wrong size.
+    pub fn render_view_inside(&mut self, view: &RoadView, out: &mut [u8], window: &Window) -> bool {
+        if out.len() != self.frame_len() {
+            return false;
+        }
+        let frame = FrameInputs {
+            centre: &view.centre,
+            look: view.look,
+            side_roads: &view.side_roads,
+            odometer_m: view.odometer_m,
+            yaw_rad: view.yaw_rad,
+            frame_seed: view.frame_seed,
+        };
+        self.render_frame_with(&frame, out, Some(window), false);
+        true
+    }
+
     fn render_frame(&mut self, f: &FrameInputs<'_>, out: &mut [u8], window: Option<&Window>) {
+        self.render_frame_with(f, out, window, true);
+    }
+
+    fn render_frame_with(
+        &mut self,
+        f: &FrameInputs<'_>,
+        out: &mut [u8],
+        window: Option<&Window>,
+        fill: bool,
+    ) {
         let full = Window {
             rows: 0..self.cam.height_px,
             cols: 0..self.cam.width_px,
@@ -405,8 +438,9 @@ impl Renderer {
             }
             None => self.render_into(f, out, win.as_ref().unwrap_or(&full)),
         }
-        if let Some(win) = &win {
-            fill_outside(out, w, h, win);
+        match &win {
+            Some(win) if fill => fill_outside(out, w, h, win),
+            _ => {}
         }
     }
 
@@ -419,6 +453,8 @@ impl Renderer {
         let yaw_bins = (f.yaw_rad.rem_euclid(std::f64::consts::TAU) as f32) * bins_per_rad;
         let noise_amp = self.style.sensor_noise * 3f32.sqrt() * 2.0;
         let mut spans = [SideSpan::default(); MAX_SIDE_ROADS];
+        let mut rowf = std::mem::take(&mut self.row_f32);
+        rowf.resize(w * 3, 0.0);
         for v in win.rows.start..win.rows.end.min(h) {
             let row = &mut out[v * w * 3..(v + 1) * w * 3];
             let vc = v as f32 + 0.5;
@@ -464,13 +500,18 @@ impl Renderer {
                 } else {
                     0.0
                 };
-                let px = &mut row[u * 3..u * 3 + 3];
+                let px = &mut rowf[u * 3..u * 3 + 3];
                 for k in 0..3 {
-                    let val = c[k] * self.exposure[k] * vig + n;
-                    px[k] = val.clamp(0.0, 255.0).round() as u8;
+                    px[k] = c[k] * self.exposure[k] * vig + n;
                 }
             }
+            // to 8 bits in a loop of its own (one the compiler vectorises)
+            let cols = win.cols.start * 3..win.cols.end.min(w) * 3;
+            for (o, &x) in row[cols.clone()].iter_mut().zip(&rowf[cols]) {
+                *o = round_u8(x.clamp(0.0, 255.0));
+            }
         }
+        self.row_f32 = rowf;
     }
 
     fn sky(&self, v: usize, az_bin: f32, horizon: f32) -> [f32; 3] {
@@ -704,7 +745,7 @@ fn side_interval(sr: &SideRoadView, forward_m: f64) -> Option<(f64, f64)> {
 }
 
 /// Fills everything outside `win` with [`WINDOW_FILL`].
-fn fill_outside(out: &mut [u8], w: usize, h: usize, win: &Window) {
+pub fn fill_outside(out: &mut [u8], w: usize, h: usize, win: &Window) {
     for v in 0..h {
         let row = &mut out[v * w * 3..(v + 1) * w * 3];
         if win.rows.contains(&v) {
