@@ -13,16 +13,23 @@
 //!   restarts on the line 2 s of expert driving further on;
 //! - the bundled (seeded random, untrained) network is scored badly, each
 //!   of the safety driver's takeovers is an intervention the node reported,
-//!   and two runs of the binary write byte-identical outputs.
+//!   and two runs of the binary write byte-identical outputs;
+//! - `camera.payload: raw` hands the node the rendered frame through its
+//!   raw-image path: the same picture as the JPEG (to within the JPEG's
+//!   error), and a corrupt raw frame is a counted decode error.
 //!
 //! The oracle runs render nothing (fast in the dev profile); the network
 //! runs use a 960x604 camera on a 2 x 200 m road.
 
-use e2e_steer::hil::fast::{FastOutput, FastRun, T0_NS};
+use e2e_steer::config::{CameraType, Params};
+use e2e_steer::hil::fast::{corrupt, FastOutput, FastRun, T0_NS};
+use e2e_steer::hil::frames::{FrameStatus, HilFrame};
 use e2e_steer::hil::setup::{prepare, Prepared};
+use e2e_steer::preprocess::Preprocessor;
 use e2e_steer::sim::record::RunEvent;
 use e2e_steer::sim::score::{score, Metrics};
 use e2e_steer::sim::RunRecord;
+use e2e_steer::sim::{CameraParams, CameraPayload, Direction, Pose, RenderMode, SimCamera};
 use std::path::{Path, PathBuf};
 
 fn repo() -> PathBuf {
@@ -697,4 +704,145 @@ fn a_recorded_drive_csv_is_a_track_driven_both_ways() {
         let v = m.distance_m / m.time_s;
         assert!(v > 5.0 && v < 0.8 * 12.5 + 0.5, "{d}: {v} m/s");
     }
+}
+
+/// The raw payload is the JPEG's picture: the node's raw-image path and its
+/// JPEG path give the same tensor to within the JPEG's error (channel order,
+/// orientation, crop and resize all the same), and a damaged raw frame is
+/// refused.
+#[test]
+fn a_raw_frame_gives_the_node_the_jpegs_picture() {
+    let params =
+        Params::from_file(&repo().join("tests/data/hil/small-camera.yaml")).expect("params");
+    let road = e2e_steer::sim::generate(&e2e_steer::sim::GeneratorOptions {
+        seed: 4,
+        length_m: 200.0,
+        ..Default::default()
+    })
+    .expect("road");
+    let track = road.track(Direction::Forward).expect("track");
+    let cam_params = CameraParams {
+        width_px: 960,
+        height_px: 604,
+        render: RenderMode::Crop,
+        ..CameraParams::default()
+    };
+    let mut cam = SimCamera::new(&cam_params).expect("camera");
+    let mut pre = Preprocessor::new(&params.preprocess).expect("preprocessor");
+    let (w, h) = (cam_params.width_px, cam_params.height_px);
+    for s_m in [20.0, 90.0, 150.0] {
+        let s = track.start_s_m() + s_m;
+        let p = track.expert().at(s);
+        let pose = Pose {
+            x_m: p.x_m,
+            y_m: p.y_m,
+            yaw_rad: p.heading_rad + 0.05,
+        };
+        cam.render(&track, &pose, s, 3);
+        let jpeg = cam.encode_last().expect("jpeg").to_vec();
+        let from_jpeg = pre
+            .process_compressed("jpeg", &jpeg)
+            .expect("jpeg path")
+            .to_vec();
+        let rgb = cam.rgb().to_vec();
+        let from_raw = pre
+            .process_raw(w, h, 3 * w, "rgb8", &rgb)
+            .expect("raw path")
+            .to_vec();
+        assert_eq!(from_jpeg.len(), from_raw.len());
+        // the JPEG's error (quality 90, 4:2:0): measured 0.004 here, about
+        // one level (the tensor is level / 255); the bound is 2.5 levels
+        let mad = from_jpeg
+            .iter()
+            .zip(&from_raw)
+            .map(|(a, b)| (a - b).abs())
+            .sum::<f32>()
+            / from_raw.len() as f32;
+        assert!(mad < 0.01, "s {s_m}: mean |jpeg - raw| {mad}");
+        // the same frame with red and blue swapped is a different picture
+        let bgr_as_rgb = pre
+            .process_raw(w, h, 3 * w, "bgr8", &rgb)
+            .expect("bgr")
+            .to_vec();
+        let mad_bgr = bgr_as_rgb
+            .iter()
+            .zip(&from_raw)
+            .map(|(a, b)| (a - b).abs())
+            .sum::<f32>()
+            / from_raw.len() as f32;
+        assert!(
+            mad_bgr > 5.0 * mad,
+            "s {s_m}: swapped channels {mad_bgr} vs {mad}"
+        );
+        // a damaged raw frame (as the corrupt_frames fault sends it) is refused
+        assert!(pre
+            .process_raw(w, h, 3 * w, "rgb8", &corrupt(&rgb))
+            .is_err());
+    }
+}
+
+/// `payload: raw` in a run: the node is told its camera is raw, takes the
+/// frames through its raw-image path, and counts the corrupt ones.
+#[test]
+fn a_raw_payload_run_uses_the_raw_path_and_counts_corrupt_frames() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let params = repo().join("tests/data/hil/small-camera.yaml");
+    let text = format!(
+        "name: raw\n\
+         track:\n  generator: {{seed: 4, length_m: 200, style: gravel, lane_width_m: 4.0, side_roads: 1}}\n\
+         directions: [forward]\n\
+         node_params: {}\n\
+         camera: {{width_px: 960, height_px: 604, render: crop_low, payload: raw}}\n\
+         outputs: {{plots: false, mcap_camera_hz: 1.0}}\n\
+         faults:\n  - {{at_s: 6.0, kind: corrupt_frames, count: 8}}\n",
+        params.display()
+    );
+    let s = dir.path().join("raw.yaml");
+    std::fs::write(&s, text).expect("scenario");
+    let (prep, o) = run(&s, &dir.path().join("out"));
+    assert_eq!(prep.scenario.camera.payload, CameraPayload::Raw);
+    assert_eq!(prep.params.io.camera_type, CameraType::Raw);
+    let p = o.perception;
+    // 8 corrupt camera frames: the node takes about one in 2.5 (12 of 30 Hz)
+    // and refuses exactly those; every other frame it takes gives an angle
+    let corrupt_n = o.frames.iter().filter(|f| f.corrupt).count();
+    let refused: Vec<&HilFrame> = o
+        .frames
+        .iter()
+        .filter(|f| f.status == FrameStatus::DecodeError)
+        .collect();
+    assert_eq!(corrupt_n, 8);
+    assert!((2..=4).contains(&refused.len()), "{p:?}");
+    assert!(refused.iter().all(|f| f.corrupt));
+    assert_eq!(p.decode_errors, refused.len() as u64, "{p:?}");
+    assert!(p.estimates > 100, "{p:?}");
+    assert!(
+        o.rendered >= p.estimates + p.decode_errors,
+        "{} {p:?}",
+        o.rendered
+    );
+    // the frames kept for outputs.mcap are still the camera's JPEGs
+    assert!(!o.camera.is_empty());
+    assert!(o
+        .camera
+        .iter()
+        .all(|(_, _, j)| j.starts_with(&[0xFF, 0xD8])));
+    // the real-time harness publishes JPEGs only: refused, before any DDS or CAN
+    let rt = e2e_steer::hil::realtime::run_realtime(
+        &e2e_steer::hil::realtime::RealtimeOptions {
+            scenario: s.clone(),
+            params: None,
+            out: dir.path().join("rt"),
+            can: Some("vcan0".into()),
+            node_bin: None,
+            external_node: false,
+            quiet: true,
+        },
+        &mut |_| {},
+    );
+    let err = format!("{:#}", rt.err().expect("raw refused in real time"));
+    assert!(
+        err.contains("camera.payload: raw is for --fast only"),
+        "{err}"
+    );
 }

@@ -31,13 +31,13 @@ use crate::can::{CanFrame, Endpoint, TimedFrame};
 use crate::node::{
     CompressedCodec, ControlCore, ControlInput, Estimate, Frame, FrameId, FrameRateGate, FrameSlot,
     InferenceLoop, NodeOutput, PayloadKind, Perception, PerceptionCounters, PerceptionFailure,
-    PerceptionStep,
+    PerceptionStep, RawEncoding,
 };
 use crate::pacmod::{Codec, EngagementState, MessageKind, PacmodEvent};
 use crate::sim::record::{CommandSample, LatencySample, RunEvent, RunRecord};
 use crate::sim::scenario::LatencyModel;
 use crate::sim::world::{Capture, HilWorld, WorldOutput};
-use crate::sim::{Oracle, SimCamera};
+use crate::sim::{CameraPayload, Oracle, SimCamera};
 use crate::speed::SpeedCore;
 use crate::time::{MonoTime, RosTime};
 use anyhow::{Context, Result};
@@ -142,6 +142,41 @@ pub struct FastOutput {
     pub latency_model: String,
     pub stuck_deadlines: u64,
     pub perception: PerceptionCounters,
+    /// Where the wall time went (not deterministic; `timing.json`).
+    pub stages: StageTimes,
+}
+
+/// Wall time of the loop's stages, ns, from the run's compute clock: what
+/// bounds the throughput (`timing.json`). The simulated clock never reads
+/// them unless `latency: {mode: measured}`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StageTimes {
+    /// The camera's renderer (pixels of the frames rendered).
+    pub render_ns: u64,
+    /// The camera's JPEG encode (libjpeg-turbo).
+    pub encode_ns: u64,
+    /// `Perception::step` up to the tensor: the node's decode, crop, resize.
+    pub preprocess_ns: u64,
+    /// `Perception::step` from the tensor: the model (tract) and its decode.
+    pub inference_ns: u64,
+    /// Perception steps run.
+    pub steps: u64,
+}
+
+impl StageTimes {
+    /// The figures for `timing.json`, s, with the rest of `wall_s`.
+    pub fn to_json(&self, wall_s: f64) -> serde_json::Value {
+        let s = |ns: u64| ns as f64 * 1e-9;
+        let staged = s(self.render_ns + self.encode_ns + self.preprocess_ns + self.inference_ns);
+        serde_json::json!({
+            "render_s": s(self.render_ns),
+            "jpeg_encode_s": s(self.encode_ns),
+            "node_preprocess_s": s(self.preprocess_ns),
+            "node_inference_s": s(self.inference_ns),
+            "rest_s": (wall_s - staged).max(0.0),
+            "perception_steps": self.steps,
+        })
+    }
 }
 
 /// The in-process harness.
@@ -169,6 +204,7 @@ pub struct FastRun<'p> {
     stuck: u64,
     was_armed: bool,
     compute_clock: Box<dyn FnMut() -> u64 + 'p>,
+    stages: StageTimes,
 }
 
 fn ms_ns(ms: f64) -> u64 {
@@ -231,6 +267,7 @@ impl<'p> FastRun<'p> {
             stuck: 0,
             was_armed: false,
             compute_clock,
+            stages: StageTimes::default(),
         })
     }
 
@@ -315,6 +352,7 @@ impl<'p> FastRun<'p> {
             latency_model: describe_latency(&self.prep.scenario.latency),
             stuck_deadlines: self.stuck,
             perception,
+            stages: self.stages,
         })
     }
 
@@ -399,28 +437,54 @@ impl<'p> FastRun<'p> {
         self.control
             .handle_input(ControlInput::FrameSeen { recv_ns: recv }, t);
         self.drain_control(t);
-        let kind = PayloadKind::Compressed {
-            codec: CompressedCodec::Jpeg,
+        let params = &self.prep.scenario.camera;
+        let raw = params.payload == CameraPayload::Raw;
+        let kind = if raw {
+            let (w, h) = (params.width_px as u32, params.height_px as u32);
+            PayloadKind::Raw {
+                width: w,
+                height: h,
+                step: 3 * w,
+                encoding: RawEncoding::Rgb8,
+            }
+        } else {
+            PayloadKind::Compressed {
+                codec: CompressedCodec::Jpeg,
+            }
         };
         let frame_id = FrameId::new(CAMERA_FRAME_ID);
         let admitted = self.source.admits(recv);
         match (admitted, self.camera.as_mut()) {
             (true, Some(cam)) => {
                 let track = &self.world.tracks()[cap.leg];
-                let jpeg = cam
-                    .capture_jpeg(track, &cap.pose, cap.s_m, cap.frame)
-                    .context("rendering a camera frame")?;
+                let c0 = (self.compute_clock)();
+                cam.render(track, &cap.pose, cap.s_m, cap.frame);
+                let c1 = (self.compute_clock)();
+                self.stages.render_ns += c1.saturating_sub(c0);
                 self.rendered += 1;
                 let keep_hz = self.prep.scenario.outputs.mcap_camera_hz;
-                if keep_hz > 0.0 && cap.t_ns >= self.next_keep_ns {
+                let keep = keep_hz > 0.0 && cap.t_ns >= self.next_keep_ns;
+                // the JPEG: every frame, or (raw) only those kept for outputs.mcap
+                let jpeg = if keep || !raw {
+                    let j = cam.encode_last().context("encoding a camera frame")?;
+                    self.stages.encode_ns += (self.compute_clock)().saturating_sub(c1);
+                    Some(j)
+                } else {
+                    None
+                };
+                if let (true, Some(j)) = (keep, jpeg) {
                     self.next_keep_ns = cap.t_ns + (1e9 / keep_hz) as u64;
-                    self.camera_keep.push((cap.t_ns, cap.frame, jpeg.to_vec()));
+                    self.camera_keep.push((cap.t_ns, cap.frame, j.to_vec()));
                 }
+                let payload = match jpeg {
+                    Some(j) if !raw => j,
+                    _ => cam.rgb(),
+                };
                 if cap.corrupt {
-                    let bad = corrupt(jpeg);
+                    let bad = corrupt(payload);
                     self.slot.put(stamp, recv, age, kind, frame_id, &bad);
                 } else {
-                    self.slot.put(stamp, recv, age, kind, frame_id, jpeg);
+                    self.slot.put(stamp, recv, age, kind, frame_id, payload);
                 }
             }
             (_, cam) => {
@@ -458,12 +522,18 @@ impl<'p> FastRun<'p> {
                 let clock = &mut self.compute_clock;
                 let c0 = clock();
                 let mut n = 0u32;
+                // the clock at the end of pre-processing (the first reading)
+                let mut c_pre = None;
                 let step = l.run(
                     tick,
                     || {
                         n += 1;
+                        let c = clock();
+                        if n == 1 {
+                            c_pre = Some(c);
+                        }
                         if measured {
-                            MonoTime::from_ns(t + clock().saturating_sub(c0))
+                            MonoTime::from_ns(t + c.saturating_sub(c0))
                         } else if n == 1 {
                             MonoTime::from_ns(t + pre_ns)
                         } else {
@@ -472,8 +542,15 @@ impl<'p> FastRun<'p> {
                     },
                     |_| {},
                 );
+                let c1 = (self.compute_clock)();
+                if step.is_some() {
+                    let c_pre = c_pre.unwrap_or(c1);
+                    self.stages.steps += 1;
+                    self.stages.preprocess_ns += c_pre.saturating_sub(c0);
+                    self.stages.inference_ns += c1.saturating_sub(c_pre);
+                }
                 let done = if measured {
-                    t + (self.compute_clock)().saturating_sub(c0)
+                    t + c1.saturating_sub(c0)
                 } else {
                     t + pre_ns + inf_ns
                 };
@@ -638,11 +715,13 @@ impl<'p> FastRun<'p> {
     }
 }
 
-/// A damaged JPEG: the headers, then the entropy-coded data cut short
-/// after a third and a run of bytes that are no valid Huffman code.
-pub fn corrupt(jpeg: &[u8]) -> Vec<u8> {
-    let keep = jpeg.len() / 3;
-    let mut v = jpeg[..keep].to_vec();
+/// A damaged frame. A JPEG: the headers, then the entropy-coded data cut
+/// short after a third and a run of bytes that are no valid Huffman code.
+/// A raw frame (`camera.payload: raw`): a third of its rows and those
+/// bytes, a size the node's raw-image path refuses.
+pub fn corrupt(payload: &[u8]) -> Vec<u8> {
+    let keep = payload.len() / 3;
+    let mut v = payload[..keep].to_vec();
     v.extend(std::iter::repeat_n(0xFFu8, 64));
     v.extend_from_slice(&[0xFF, 0xD9]);
     v

@@ -36,7 +36,7 @@ use crate::node::EngageAuth;
 use crate::pacmod::Codec;
 use crate::ros::{qos, RosEnv, RosNode, RosPublisher};
 use crate::sim::world::{Capture, HilWorld, WorldOutput};
-use crate::sim::{Scores, SimCamera, Track};
+use crate::sim::{CameraPayload, Scores, SimCamera, Track};
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -265,6 +265,12 @@ pub fn run_realtime(o: &RealtimeOptions, progress: &mut dyn FnMut(f64)) -> Resul
         bail!(
             "the scenario's model is the oracle, which steers in process only (--fast); \
              real time runs the node's ONNX model"
+        );
+    }
+    if prep.scenario.camera.payload != CameraPayload::Jpeg {
+        bail!(
+            "camera.payload: raw is for --fast only: the real-time harness \
+             publishes the camera's JPEGs (sensor_msgs/CompressedImage)"
         );
     }
     if prep.params.io.camera_type != CameraType::Compressed {

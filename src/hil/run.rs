@@ -63,6 +63,7 @@ pub fn run_prepared(
         "frames_rendered": o.rendered,
         "frames_not_rendered": o.skipped_render,
         "stuck_deadlines": o.stuck_deadlines,
+        "stages": o.stages.to_json(o.wall_s),
     });
     let ro = RunOutput {
         info: info.clone(),

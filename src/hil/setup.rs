@@ -2,11 +2,11 @@
 //! parameters with the harness's overrides, the expert trajectory file the
 //! node's speed control reads, and the world's parameters.
 
-use crate::config::Params;
+use crate::config::{CameraType, Params};
 use crate::sim::scenario::Scenario;
 use crate::sim::track::{both_directions_trajectory, Road};
 use crate::sim::world::WorldParams;
-use crate::sim::{generate, Track};
+use crate::sim::{generate, CameraPayload, Track};
 use crate::speed::Trajectory;
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
@@ -109,6 +109,10 @@ pub fn prepare(
     params.speed.trajectory_file = Some(traj_path.to_string_lossy().into_owned());
     params.speed.target.scale = scenario.speed_fraction;
     params.io.intervention_log = out.join(INTERVENTION_LOG).to_string_lossy().into_owned();
+    if scenario.camera.payload == CameraPayload::Raw {
+        // the frames are sensor_msgs/Image: what the node would subscribe to
+        params.io.camera_type = CameraType::Raw;
+    }
     params.validate().with_context(|| {
         format!(
             "node parameters {} with the HIL overrides",

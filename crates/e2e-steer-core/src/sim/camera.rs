@@ -7,6 +7,7 @@
 
 use super::track::{RoadStyle, Track};
 use super::vehicle::Pose;
+use crate::synth::render::fill_outside;
 use crate::synth::{
     CameraModel, CentreLine, Renderer, RoadLook, RoadView, SideRoadView, Style, Window,
 };
@@ -36,6 +37,21 @@ pub enum RenderMode {
     CropLow,
 }
 
+/// What the harness hands the node of each rendered frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CameraPayload {
+    /// The camera's JPEG (`sensor_msgs/CompressedImage`, libjpeg-turbo):
+    /// the node's decode path is the car's.
+    #[default]
+    Jpeg,
+    /// The rendered frame as it is (`sensor_msgs/Image`, `rgb8`): no JPEG
+    /// encode in the camera, no decode in the node, whose raw-image path
+    /// (crop, resize) and model run as for a camera that publishes raw
+    /// images. `--fast` only: the cheapest way through the node.
+    Raw,
+}
+
 /// `crop_low`: the resolution divisor.
 pub const CROP_LOW_FACTOR: usize = 4;
 
@@ -51,6 +67,8 @@ pub struct CameraParams {
     /// JPEG quality (1..100), 4:2:0.
     pub jpeg_quality: i32,
     pub render: RenderMode,
+    /// JPEG (default) or the raw frame (`--fast` only).
+    pub payload: CameraPayload,
     /// The crop rendered in `crop` mode: rows, columns of the frame
     /// (the node's `preprocess.crop_*`), before scaling to this size.
     pub crop_rows: (usize, usize),
@@ -72,6 +90,7 @@ impl Default for CameraParams {
             rate_hz: 30.0,
             jpeg_quality: 90,
             render: RenderMode::Half,
+            payload: CameraPayload::Jpeg,
             crop_rows: (520, 864),
             crop_cols: (300, 1620),
             forward_m: 1.9,
@@ -193,20 +212,17 @@ pub fn road_view(
 }
 
 /// `crop_low`: the small frame's window replicated into `out` (`w` x `h`
-/// RGB8), each small pixel a 4x4 block; grey outside the window.
-fn replicate(low: &LowRes, w: usize, h: usize, out: &mut [u8]) {
+/// RGB8), each small pixel a 4x4 block; the pixels outside the window are
+/// not touched (the caller filled them once with the grey).
+fn replicate(low: &LowRes, w: usize, out: &mut [u8]) {
     let k = CROP_LOW_FACTOR;
     let sw = low.renderer.camera().width_px;
     let sh = low.renderer.camera().height_px;
     let win = &low.out_window;
-    for v in 0..h {
-        let row = &mut out[v * w * 3..(v + 1) * w * 3];
-        if !win.rows.contains(&v) {
-            row.fill(crate::synth::WINDOW_FILL);
-            continue;
-        }
-        row[..win.cols.start * 3].fill(crate::synth::WINDOW_FILL);
-        row[win.cols.end * 3..].fill(crate::synth::WINDOW_FILL);
+    for v in win.rows.clone() {
+        let Some(row) = out.get_mut(v * w * 3..(v + 1) * w * 3) else {
+            return;
+        };
         let sv = (v / k).min(sh.saturating_sub(1));
         let src = &low.buf[sv * sw * 3..(sv + 1) * sw * 3];
         for u in win.cols.clone() {
@@ -279,8 +295,13 @@ impl SimCamera {
         compressor.set_subsamp(turbojpeg::Subsamp::Sub2x2)?;
         compressor.set_optimize(false)?;
         let cap = compressor.buf_len(params.width_px, params.height_px)?;
+        let mut rgb = vec![0; renderer.frame_len()];
+        let outside = window.as_ref().or(low.as_ref().map(|l| &l.out_window));
+        if let Some(win) = outside {
+            fill_outside(&mut rgb, params.width_px, params.height_px, win);
+        }
         Ok(Self {
-            rgb: vec![0; renderer.frame_len()],
+            rgb,
             params: params.clone(),
             renderer,
             window,
@@ -313,17 +334,19 @@ impl SimCamera {
             frame_seed,
             &mut self.view,
         );
-        match self.low.as_mut() {
-            Some(low) => {
+        // with a window, the grey outside it was filled once (`new`)
+        match (self.low.as_mut(), self.window.as_ref()) {
+            (Some(low), _) => {
                 low.renderer
-                    .render_view(&self.view, &mut low.buf, Some(&low.window));
-                let w = self.params.width_px;
-                let h = self.params.height_px;
-                replicate(low, w, h, &mut self.rgb);
+                    .render_view_inside(&self.view, &mut low.buf, &low.window);
+                replicate(low, self.params.width_px, &mut self.rgb);
             }
-            None => {
+            (None, Some(win)) => {
                 self.renderer
-                    .render_view(&self.view, &mut self.rgb, self.window.as_ref());
+                    .render_view_inside(&self.view, &mut self.rgb, win);
+            }
+            (None, None) => {
+                self.renderer.render_view(&self.view, &mut self.rgb, None);
             }
         }
         &self.rgb

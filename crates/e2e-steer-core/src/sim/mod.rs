@@ -29,7 +29,7 @@ pub mod track;
 pub mod vehicle;
 pub mod world;
 
-pub use camera::{road_view, CameraParams, RenderMode, SimCamera};
+pub use camera::{road_view, CameraParams, CameraPayload, RenderMode, SimCamera};
 pub use driver::{DriverParams, SafetyDriver};
 pub use generator::{generate, GeneratorOptions};
 pub use line::Line;
