@@ -219,15 +219,26 @@ fn replicate(low: &LowRes, w: usize, out: &mut [u8]) {
     let sw = low.renderer.camera().width_px;
     let sh = low.renderer.camera().height_px;
     let win = &low.out_window;
+    let cols = win.cols.start * 3..win.cols.end * 3;
+    let mut prev_sv = None;
     for v in win.rows.clone() {
-        let Some(row) = out.get_mut(v * w * 3..(v + 1) * w * 3) else {
+        let sv = (v / k).min(sh.saturating_sub(1));
+        let (head, rest) = out.split_at_mut((v * w * 3).min(out.len()));
+        let Some(row) = rest.get_mut(cols.clone()) else {
             return;
         };
-        let sv = (v / k).min(sh.saturating_sub(1));
+        // the rows of one small row are alike: copy the one above
+        if prev_sv == Some(sv) {
+            if let Some(above) = head.get((v - 1) * w * 3..) {
+                row.copy_from_slice(&above[cols.clone()]);
+                continue;
+            }
+        }
+        prev_sv = Some(sv);
         let src = &low.buf[sv * sw * 3..(sv + 1) * sw * 3];
-        for u in win.cols.clone() {
+        for (u, px) in win.cols.clone().zip(row.chunks_exact_mut(3)) {
             let su = (u / k).min(sw.saturating_sub(1));
-            row[u * 3..u * 3 + 3].copy_from_slice(&src[su * 3..su * 3 + 3]);
+            px.copy_from_slice(&src[su * 3..su * 3 + 3]);
         }
     }
 }
