@@ -24,6 +24,7 @@ mod prediction;
 mod proto;
 mod rewrite;
 mod runtime;
+mod vector_state;
 
 pub use decode::Grid;
 pub use error::ModelError;

@@ -138,7 +138,10 @@ impl SteeringModel {
         let outputs = self
             .state
             .run(tvec![TValue::from_const(self.input.clone())])
-            .map_err(|e| ModelError::Run(format!("{e:#}")))?;
+            .map_err(|e| ModelError::Run(format!("{e:#}")));
+        // tract's kernels leave the vector registers' upper halves dirty
+        super::vector_state::clear_upper_state();
+        let outputs = outputs?;
         let read = |i: usize| -> Result<&[f32], ModelError> {
             let t: &Tensor = outputs
                 .get(i)
