@@ -23,7 +23,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Instant;
 
-use e2e_steer::model::{onnx_model_for_path, optimise, typed_model_for_path, ModelParams};
+use e2e_steer::model::{
+    clear_upper_state, onnx_model_for_path, optimise, typed_model_for_path, ModelParams,
+};
 use e2e_steer::preprocess::{PreprocessParams, Preprocessor};
 use tract_onnx::prelude::*;
 
@@ -116,15 +118,24 @@ fn plan(path: &Path, rewrites: bool) -> (Arc<TypedRunnableModel>, bool) {
     (typed.into_runnable().expect("plan"), optimised)
 }
 
-/// Wall times of `iters` runs, in us.
+/// Wall times of `iters` runs, in us. Each run is followed, inside the
+/// timing, by the `vzeroupper` the node does after each inference
+/// (`model::clear_upper_state`), unless `PROFILE_DIRTY_UPPER=1`.
 fn time_tract(state: &mut TypedSimpleState, x: &Tensor, iters: usize) -> Vec<f64> {
-    for _ in 0..10 {
+    let clear = std::env::var("PROFILE_DIRTY_UPPER").map_or(true, |v| v != "1");
+    let mut run = || {
         state.run(tvec![x.clone().into_tvalue()]).expect("run");
+        if clear {
+            clear_upper_state();
+        }
+    };
+    for _ in 0..10 {
+        run();
     }
     (0..iters)
         .map(|_| {
             let t = Instant::now();
-            state.run(tvec![x.clone().into_tvalue()]).expect("run");
+            run();
             t.elapsed().as_secs_f64() * 1e6
         })
         .collect()

@@ -32,3 +32,4 @@ pub use load::{onnx, onnx_model_for_path, optimise, typed_model_for_path};
 pub use params::{Formulation, ModelParams, OutputRef};
 pub use prediction::{Distribution, GridKind, Mode, Prediction};
 pub use runtime::SteeringModel;
+pub use vector_state::clear_upper_state;
