@@ -706,6 +706,10 @@ fn a_recorded_drive_csv_is_a_track_driven_both_ways() {
     }
 }
 
+fn mean_abs_diff(a: &[f32], b: &[f32]) -> f32 {
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum::<f32>() / b.len().max(1) as f32
+}
+
 /// The raw payload is the JPEG's picture: the node's raw-image path and its
 /// JPEG path give the same tensor to within the JPEG's error (channel order,
 /// orientation, crop and resize all the same), and a damaged raw frame is
@@ -752,24 +756,14 @@ fn a_raw_frame_gives_the_node_the_jpegs_picture() {
         assert_eq!(from_jpeg.len(), from_raw.len());
         // the JPEG's error (quality 90, 4:2:0): measured 0.004 here, about
         // one level (the tensor is level / 255); the bound is 2.5 levels
-        let mad = from_jpeg
-            .iter()
-            .zip(&from_raw)
-            .map(|(a, b)| (a - b).abs())
-            .sum::<f32>()
-            / from_raw.len() as f32;
+        let mad = mean_abs_diff(&from_jpeg, &from_raw);
         assert!(mad < 0.01, "s {s_m}: mean |jpeg - raw| {mad}");
         // the same frame with red and blue swapped is a different picture
         let bgr_as_rgb = pre
             .process_raw(w, h, 3 * w, "bgr8", &rgb)
             .expect("bgr")
             .to_vec();
-        let mad_bgr = bgr_as_rgb
-            .iter()
-            .zip(&from_raw)
-            .map(|(a, b)| (a - b).abs())
-            .sum::<f32>()
-            / from_raw.len() as f32;
+        let mad_bgr = mean_abs_diff(&bgr_as_rgb, &from_raw);
         assert!(
             mad_bgr > 5.0 * mad,
             "s {s_m}: swapped channels {mad_bgr} vs {mad}"

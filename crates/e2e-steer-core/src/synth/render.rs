@@ -370,15 +370,7 @@ impl Renderer {
         if out.len() != self.frame_len() {
             return false;
         }
-        let frame = FrameInputs {
-            centre: &view.centre,
-            look: view.look,
-            side_roads: &view.side_roads,
-            odometer_m: view.odometer_m,
-            yaw_rad: view.yaw_rad,
-            frame_seed: view.frame_seed,
-        };
-        self.render_frame(&frame, out, window);
+        self.render_frame(&FrameInputs::of(view), out, window);
         true
     }
 
@@ -390,15 +382,7 @@ impl Renderer {
         if out.len() != self.frame_len() {
             return false;
         }
-        let frame = FrameInputs {
-            centre: &view.centre,
-            look: view.look,
-            side_roads: &view.side_roads,
-            odometer_m: view.odometer_m,
-            yaw_rad: view.yaw_rad,
-            frame_seed: view.frame_seed,
-        };
-        self.render_frame_with(&frame, out, Some(window), false);
+        self.render_frame_with(&FrameInputs::of(view), out, Some(window), false);
         true
     }
 
@@ -712,6 +696,19 @@ struct FrameInputs<'a> {
     odometer_m: f64,
     yaw_rad: f64,
     frame_seed: u64,
+}
+
+impl<'a> FrameInputs<'a> {
+    fn of(view: &'a RoadView) -> Self {
+        Self {
+            centre: &view.centre,
+            look: view.look,
+            side_roads: &view.side_roads,
+            odometer_m: view.odometer_m,
+            yaw_rad: view.yaw_rad,
+            frame_seed: view.frame_seed,
+        }
+    }
 }
 
 /// The car-frame left interval (m) a side road covers on the ground row at
