@@ -54,7 +54,9 @@ fn check_uncompressed_chunks(path: &Path, file: &mut File, size: u64) -> Result<
         let Some(end) = at.checked_add(9).and_then(|a| a.checked_add(len)) else {
             return Ok(());
         };
-        if op[0] == FOOTER || end > size {
+        // a chunk that claims to run past the file is still walked: the
+        // linear reader streams its records all the same
+        if op[0] == FOOTER || (end > size && op[0] != CHUNK) {
             return Ok(());
         }
         if op[0] == CHUNK {
@@ -498,6 +500,26 @@ mod tests {
         );
         let err = open_err(
             "past_chunk.mcap",
+            bytes,
+            "a record past its chunk must be refused",
+        );
+        assert!(
+            matches!(&err, BagError::Corrupt { detail, .. } if detail.contains("runs past the chunk")),
+            "{err}"
+        );
+    }
+
+    /// The full fuzz build's input whose chunk claims to run past the end
+    /// of the file while one of its records runs past the chunk: the
+    /// pre-check walks that chunk too (it used to stop at it, and the mcap
+    /// crate's linear reader then subtracted with overflow).
+    #[test]
+    fn a_record_past_its_chunk_is_corrupt_when_the_chunk_runs_past_the_file() {
+        let bytes = include_bytes!(
+            "../../fuzz/seeds/bag_mcap/crash-10daac0e55644866b2f1399f7f281926541d2a89"
+        );
+        let err = open_err(
+            "chunk_past_file.mcap",
             bytes,
             "a record past its chunk must be refused",
         );
