@@ -53,6 +53,21 @@ fn random_raw_images_match_opencv() {
                 ..PreprocessParams::default()
             },
         ),
+        // a crop of the model's own size (the HIL harness's small camera):
+        // OpenCV copies, and so must we, exactly
+        (
+            384,
+            242,
+            PreprocessParams {
+                frame_width: 384,
+                frame_height: 242,
+                crop_top: 104,
+                crop_bottom: 172,
+                crop_left: 60,
+                crop_right: 324,
+                ..PreprocessParams::default()
+            },
+        ),
     ];
     let mut worst = 0f32;
     for (n, (w, h, params)) in cases.into_iter().enumerate() {
@@ -96,6 +111,13 @@ fn random_raw_images_match_opencv() {
         );
         worst = worst.max(d);
         assert!(d <= 1.0 / 255.0 + 1e-7, "case {n}: max diff {d} at {i}");
+        let same_size = (
+            params.crop_right - params.crop_left,
+            params.crop_bottom - params.crop_top,
+        ) == (params.output_width, params.output_height);
+        if same_size {
+            assert_eq!(mismatches, 0, "case {n}: a same-size crop is a copy");
+        }
         // bgr8 input gives the same tensor.
         let bgr: Vec<u8> = rgb
             .chunks_exact(3)

@@ -134,6 +134,40 @@ impl LinearResize {
         {
             return false;
         }
+        if self.in_w == self.out_w && self.in_h == self.out_h {
+            self.copy(src, out);
+        } else {
+            self.interpolate(src, out);
+        }
+        true
+    }
+
+    /// Same size in and out: OpenCV copies (`cv::resize` with `dsize ==
+    /// ssize`), which is also what the fixed-point passes give (weights
+    /// 2048 and 0: `((2048 * (2048 p >> 4)) >> 16 + 2) >> 2 = p`).
+    fn copy(&self, src: &PixelView<'_>, out: &mut [f32]) {
+        let plane = self.out_w * self.out_h;
+        let bpp = src.bytes_per_pixel();
+        let [r, g, b] = src.rgb_offsets();
+        let (out_r, rest) = out.split_at_mut(plane);
+        let (out_g, out_b) = rest.split_at_mut(plane);
+        for y in 0..self.out_h {
+            let row = src.row(y);
+            let base = y * self.out_w;
+            let dst = out_r[base..base + self.out_w]
+                .iter_mut()
+                .zip(&mut out_g[base..base + self.out_w])
+                .zip(&mut out_b[base..base + self.out_w]);
+            for (((dr, dg), db), p) in dst.zip(row.chunks_exact(bpp)) {
+                *dr = self.to_f32[p[r] as usize];
+                *dg = self.to_f32[p[g] as usize];
+                *db = self.to_f32[p[b] as usize];
+            }
+        }
+    }
+
+    /// The two fixed-point passes.
+    fn interpolate(&mut self, src: &PixelView<'_>, out: &mut [f32]) {
         let plane = self.out_w * self.out_h;
         let mut cached = [usize::MAX; 2];
         for dy in 0..self.out_h {
@@ -167,7 +201,6 @@ impl LinearResize {
                 }
             }
         }
-        true
     }
 }
 
@@ -204,6 +237,30 @@ mod tests {
         assert!(out[2 * plane..].iter().all(|&x| x == 10.0 / 255.0));
         let small = PixelView::from_image(4, 4, 12, "rgb8", &data[..48]).unwrap();
         assert!(!r.run(&small, &mut out));
+    }
+
+    #[test]
+    fn same_size_copies_what_the_fixed_point_passes_give() {
+        // a padded bgra8 image with every byte value, 264x68 (a crop equal
+        // to the model's input)
+        let (w, h, step) = (264usize, 68usize, 264 * 4 + 12);
+        let data: Vec<u8> = (0..step * h)
+            .map(|i| (i.wrapping_mul(2_654_435_761) >> 7) as u8)
+            .collect();
+        let v = PixelView::from_image(w, h, step, "bgra8", &data).unwrap();
+        let mut r = LinearResize::new(w, h, w, h);
+        let (mut copied, mut passes) = (vec![0f32; 3 * w * h], vec![0f32; 3 * w * h]);
+        assert!(r.run(&v, &mut copied));
+        r.interpolate(&v, &mut passes);
+        assert_eq!(copied, passes);
+        // the planes are R, G, B of the bgra8 pixels
+        let plane = w * h;
+        let (x, y) = (17, 40);
+        let px = &data[y * step + x * 4..][..4];
+        assert_eq!(copied[y * w + x] * 255.0, f32::from(px[2]));
+        assert_eq!(copied[plane + y * w + x] * 255.0, f32::from(px[1]));
+        assert_eq!(copied[2 * plane + y * w + x] * 255.0, f32::from(px[0]));
+        assert!(copied.iter().any(|&c| c > 0.9) && copied.iter().any(|&c| c < 0.1));
     }
 
     #[test]
