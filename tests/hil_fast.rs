@@ -16,7 +16,11 @@
 //!   and two runs of the binary write byte-identical outputs;
 //! - `camera.payload: raw` hands the node the rendered frame through its
 //!   raw-image path: the same picture as the JPEG (to within the JPEG's
-//!   error), and a corrupt raw frame is a counted decode error.
+//!   error), and a corrupt raw frame is a counted decode error;
+//! - a camera of the model's size (384x242, `node_crop: fit`) steers the
+//!   trained regression model as the full-size camera does, the fitted crop
+//!   is what the node runs and writes down, and a node crop outside what
+//!   the camera renders is refused; every shipped scenario prepares.
 //!
 //! The oracle runs render nothing (fast in the dev profile); the network
 //! runs use a 960x604 camera on a 2 x 200 m road.
@@ -29,7 +33,9 @@ use e2e_steer::preprocess::Preprocessor;
 use e2e_steer::sim::record::RunEvent;
 use e2e_steer::sim::score::{score, Metrics};
 use e2e_steer::sim::RunRecord;
-use e2e_steer::sim::{CameraParams, CameraPayload, Direction, Pose, RenderMode, SimCamera};
+use e2e_steer::sim::{
+    CameraParams, CameraPayload, CropRect, Direction, NodeCrop, Pose, RenderMode, SimCamera,
+};
 use std::path::{Path, PathBuf};
 
 fn repo() -> PathBuf {
@@ -839,4 +845,210 @@ fn a_raw_payload_run_uses_the_raw_path_and_counts_corrupt_frames() {
         err.contains("camera.payload: raw is for --fast only"),
         "{err}"
     );
+}
+
+/// A camera of the model's own size (384x242 with the fitted crop, which is
+/// the model's input, so the node's resize is a copy) steers the trained
+/// regression model as the full-size camera's crop and resize do: over
+/// poses across the lane, the angles of the two differ far less than the
+/// model's answer to the car being 0.4 m further left.
+#[test]
+fn a_model_size_camera_steers_the_trained_model_as_the_full_camera_does() {
+    use e2e_steer::model::SteeringModel;
+    use e2e_steer::preprocess::PreprocessParams;
+    let road = e2e_steer::sim::generate(&e2e_steer::sim::GeneratorOptions {
+        seed: 301,
+        length_m: 300.0,
+        ..Default::default()
+    })
+    .expect("road");
+    let track = road.track(Direction::Forward).expect("track");
+    let full = CameraParams {
+        render: RenderMode::Crop,
+        ..CameraParams::default()
+    };
+    let small = CameraParams {
+        width_px: 384,
+        height_px: 242,
+        ..full.clone()
+    };
+    let paper = PreprocessParams::default();
+    let c = small
+        .fit_crop(
+            CropRect {
+                top: paper.crop_top,
+                bottom: paper.crop_bottom,
+                left: paper.crop_left,
+                right: paper.crop_right,
+            },
+            (paper.frame_width, paper.frame_height),
+            (paper.output_width, paper.output_height),
+        )
+        .expect("fits");
+    assert_eq!((c.right - c.left, c.bottom - c.top), (264, 68));
+    let small_pre = PreprocessParams {
+        frame_width: 384,
+        frame_height: 242,
+        crop_top: c.top,
+        crop_bottom: c.bottom,
+        crop_left: c.left,
+        crop_right: c.right,
+        ..PreprocessParams::default()
+    };
+    let params = Params::from_file(&repo().join("launch-configs/trained/regression.yaml"))
+        .expect("trained params");
+    let mut model = SteeringModel::load(&params.model).expect("trained regression model");
+    let mut cams = [&full, &small].map(|p| SimCamera::new(p).expect("camera"));
+    let mut pres = [paper, small_pre].map(|p| Preprocessor::new(&p).expect("preprocessor"));
+    let mut angle = |i: usize, s: f64, left_m: f64| {
+        let p = track.expert().at(s);
+        let (sn, cs) = p.heading_rad.sin_cos();
+        let pose = Pose {
+            x_m: p.x_m - left_m * sn,
+            y_m: p.y_m + left_m * cs,
+            yaw_rad: p.heading_rad,
+        };
+        cams[i].render(&track, &pose, s, 3);
+        let (w, h) = (cams[i].params().width_px, cams[i].params().height_px);
+        let rgb = cams[i].rgb().to_vec();
+        let x = pres[i]
+            .process_raw(w, h, 3 * w, "rgb8", &rgb)
+            .expect("raw path")
+            .to_vec();
+        f64::from(model.infer(&x).expect("infer").angle_rad)
+    };
+    let (mut cam_diff, mut offset_diff, mut n) = (0.0, 0.0, 0.0);
+    for s_m in [30.0, 80.0, 130.0, 180.0, 230.0] {
+        let s = track.start_s_m() + s_m;
+        for left_m in [-0.8, -0.4, 0.0, 0.4] {
+            let a_full = angle(0, s, left_m);
+            let a_small = angle(1, s, left_m);
+            let a_left = angle(0, s, left_m + 0.4);
+            cam_diff += (a_small - a_full).abs();
+            offset_diff += (a_left - a_full).abs();
+            n += 1.0;
+        }
+    }
+    let (cam_diff, offset_diff) = (cam_diff / n, offset_diff / n);
+    eprintln!(
+        "trained regression: mean |small - full| {:.2} deg of wheel, mean |0.4 m left - full| {:.2} deg",
+        cam_diff.to_degrees(),
+        offset_diff.to_degrees()
+    );
+    assert!(
+        cam_diff < 0.25 * offset_diff,
+        "{cam_diff} rad vs {offset_diff} rad"
+    );
+}
+
+/// `camera.node_crop: fit`: the node's full-size parameters drive a camera
+/// of the model's scale; the harness maps the crop onto it (the model's
+/// input, so the resize is a copy) and writes what it ran. Without `fit`
+/// the size mismatch is refused, and so is a node crop outside the window
+/// the camera renders.
+#[test]
+fn a_fitted_node_crop_runs_the_full_size_params_on_a_model_size_camera() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let params = repo().join("launch-configs/hil.yaml");
+    let write = |name: &str, camera: &str| {
+        let text = format!(
+            "name: {name}\n\
+             track:\n  generator: {{seed: 4, length_m: 200, style: gravel, lane_width_m: 4.0, side_roads: 1}}\n\
+             directions: [forward]\n\
+             node_params: {}\n\
+             camera: {camera}\n\
+             outputs: {{plots: false, mcap_camera_hz: 0}}\n",
+            params.display()
+        );
+        let s = dir.path().join(format!("{name}.yaml"));
+        std::fs::write(&s, text).expect("scenario");
+        s
+    };
+    let fit = write(
+        "fit",
+        "{width_px: 384, height_px: 242, render: crop, payload: raw, node_crop: fit}",
+    );
+    let (prep, o) = run(&fit, &dir.path().join("out"));
+    assert_eq!(prep.scenario.camera.node_crop, NodeCrop::Fit);
+    let pre = &prep.params.preprocess;
+    assert_eq!(
+        (pre.frame_width, pre.frame_height),
+        (384, 242),
+        "the node's frame is the camera's"
+    );
+    assert_eq!(
+        (pre.crop_top, pre.crop_bottom, pre.crop_left, pre.crop_right),
+        (104, 172, 60, 324)
+    );
+    // what ran is written down: the binary's effective parameters have the
+    // fitted crop
+    run_binary(&fit, &dir.path().join("out-bin"));
+    let written = Params::from_file(&dir.path().join("out-bin/node-params.yaml")).expect("written");
+    assert_eq!(written.preprocess.crop_bottom, 172);
+    assert_eq!(written.preprocess.frame_width, 384);
+    // and the node steered from those frames
+    assert!(o.perception.estimates > 100, "{:?}", o.perception);
+    assert_eq!(o.perception.decode_errors, 0);
+    // without fit: the sizes differ, refused with the keys to change
+    let keep = write("keep", "{width_px: 384, height_px: 242, render: crop}");
+    let err = format!(
+        "{:#}",
+        prepare(&keep, None, &dir.path().join("out-keep"))
+            .err()
+            .expect("size mismatch refused")
+    );
+    assert!(err.contains("preprocess.frame_width/height"), "{err}");
+    // a crop the camera does not render (its window is camera.crop_rows/cols)
+    let elsewhere = write(
+        "elsewhere",
+        "{render: crop, crop_rows: [100, 444], crop_cols: [300, 1620]}",
+    );
+    let err = format!(
+        "{:#}",
+        prepare(&elsewhere, None, &dir.path().join("out-else"))
+            .err()
+            .expect("crop outside the rendered window refused")
+    );
+    assert!(
+        err.contains("not inside the window the camera renders"),
+        "{err}"
+    );
+    // the same with render: full is fine (every pixel is rendered)
+    let full = write(
+        "full",
+        "{render: full, crop_rows: [100, 444], crop_cols: [300, 1620]}",
+    );
+    assert!(prepare(&full, None, &dir.path().join("out-full")).is_ok());
+}
+
+/// Every shipped scenario prepares with its own node parameters and with
+/// each of the trained models' (what `hil compare` runs them with): the
+/// sizes agree and the node's crop lies inside what the camera renders.
+#[test]
+fn every_shipped_scenario_prepares_with_the_shipped_params() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let list = |d: &str| -> Vec<PathBuf> {
+        let mut v: Vec<PathBuf> = std::fs::read_dir(repo().join(d))
+            .expect("dir")
+            .map(|e| e.expect("entry").path())
+            .filter(|p| p.extension().is_some_and(|x| x == "yaml"))
+            .collect();
+        v.sort();
+        v
+    };
+    let scenarios = list("scenarios");
+    let trained = list("launch-configs/trained");
+    assert!(scenarios.len() >= 8 && trained.len() >= 6);
+    for (i, s) in scenarios.iter().enumerate() {
+        let out = dir.path().join(format!("s{i}"));
+        if let Err(e) = prepare(s, None, &out) {
+            panic!("{}: {e:#}", s.display());
+        }
+        for (j, p) in trained.iter().enumerate() {
+            let out = dir.path().join(format!("s{i}-p{j}"));
+            if let Err(e) = prepare(s, Some(p), &out) {
+                panic!("{} with {}: {e:#}", s.display(), p.display());
+            }
+        }
+    }
 }

@@ -3,10 +3,11 @@
 //! node's speed control reads, and the world's parameters.
 
 use crate::config::{CameraType, Params};
+use crate::preprocess::PreprocessParams;
 use crate::sim::scenario::Scenario;
 use crate::sim::track::{both_directions_trajectory, Road};
 use crate::sim::world::WorldParams;
-use crate::sim::{generate, CameraPayload, Track};
+use crate::sim::{generate, CameraParams, CameraPayload, CropRect, NodeCrop, RenderMode, Track};
 use crate::speed::Trajectory;
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
@@ -113,13 +114,21 @@ pub fn prepare(
         // the frames are sensor_msgs/Image: what the node would subscribe to
         params.io.camera_type = CameraType::Raw;
     }
+    let cam = &scenario.camera;
+    if cam.node_crop == NodeCrop::Fit {
+        fit_node_crop(cam, &mut params.preprocess).with_context(|| {
+            format!(
+                "camera.node_crop: fit, with the crop of {}",
+                params_path.display()
+            )
+        })?;
+    }
     params.validate().with_context(|| {
         format!(
             "node parameters {} with the HIL overrides",
             params_path.display()
         )
     })?;
-    let cam = &scenario.camera;
     let pre = &params.preprocess;
     if (pre.frame_width, pre.frame_height) != (cam.width_px, cam.height_px) {
         bail!(
@@ -132,6 +141,7 @@ pub fn prepare(
             params_path.display()
         );
     }
+    check_crop_rendered(cam, pre)?;
     let world = WorldParams {
         protocol: scenario.protocol,
         driver: scenario.driver,
@@ -158,6 +168,74 @@ pub fn prepare(
         trajectory,
         world,
     })
+}
+
+/// `camera.node_crop: fit`: the node's crop mapped onto the camera's frame
+/// ([`CameraParams::fit_crop`]), and the camera's frame size.
+fn fit_node_crop(cam: &CameraParams, pre: &mut PreprocessParams) -> Result<()> {
+    let crop = CropRect {
+        top: pre.crop_top,
+        bottom: pre.crop_bottom,
+        left: pre.crop_left,
+        right: pre.crop_right,
+    };
+    let fitted = cam
+        .fit_crop(
+            crop,
+            (pre.frame_width, pre.frame_height),
+            (pre.output_width, pre.output_height),
+        )
+        .with_context(|| {
+            format!(
+                "the crop rows {}..{}, columns {}..{} of {}x{} does not fit a {}x{} camera",
+                crop.top,
+                crop.bottom,
+                crop.left,
+                crop.right,
+                pre.frame_width,
+                pre.frame_height,
+                cam.width_px,
+                cam.height_px
+            )
+        })?;
+    pre.frame_width = cam.width_px;
+    pre.frame_height = cam.height_px;
+    pre.crop_top = fitted.top;
+    pre.crop_bottom = fitted.bottom;
+    pre.crop_left = fitted.left;
+    pre.crop_right = fitted.right;
+    Ok(())
+}
+
+/// In the `crop` and `crop_low` modes only the camera's crop window is
+/// rendered (grey outside): the node's crop must lie inside it, or the
+/// model would be shown grey.
+fn check_crop_rendered(cam: &CameraParams, pre: &PreprocessParams) -> Result<()> {
+    if !matches!(cam.render, RenderMode::Crop | RenderMode::CropLow) {
+        return Ok(());
+    }
+    let win = cam.crop_window();
+    let inside = win.rows.start <= pre.crop_top
+        && pre.crop_bottom <= win.rows.end
+        && win.cols.start <= pre.crop_left
+        && pre.crop_right <= win.cols.end;
+    if !inside {
+        bail!(
+            "the node's crop (rows {}..{}, columns {}..{}) is not inside the window the \
+             camera renders in {:?} mode (rows {:?}, columns {:?}: camera.crop_rows/crop_cols \
+             scaled to {}x{}); render: full or half, or set camera.crop_rows/crop_cols to the node's crop",
+            pre.crop_top,
+            pre.crop_bottom,
+            pre.crop_left,
+            pre.crop_right,
+            cam.render,
+            win.rows,
+            win.cols,
+            cam.width_px,
+            cam.height_px
+        );
+    }
+    Ok(())
 }
 
 impl Prepared {

@@ -52,6 +52,31 @@ pub enum CameraPayload {
     Raw,
 }
 
+/// What the harness does with the node's pre-processing crop.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NodeCrop {
+    /// The node's `preprocess` is used as it is: its frame size must be the
+    /// camera's (the default).
+    #[default]
+    Keep,
+    /// The harness maps the node's crop (given for its `frame_width` x
+    /// `frame_height`) onto this camera's frame ([`CameraParams::fit_crop`])
+    /// and sets the node's frame size to the camera's. With a camera of
+    /// the model's input scale (384x242 for the EBM-paper crop) the crop
+    /// is the model's input and the node's resize a copy.
+    Fit,
+}
+
+/// A crop of a frame: rows `top..bottom`, columns `left..right`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CropRect {
+    pub top: usize,
+    pub bottom: usize,
+    pub left: usize,
+    pub right: usize,
+}
+
 /// `crop_low`: the resolution divisor.
 pub const CROP_LOW_FACTOR: usize = 4;
 
@@ -69,6 +94,8 @@ pub struct CameraParams {
     pub render: RenderMode,
     /// JPEG (default) or the raw frame (`--fast` only).
     pub payload: CameraPayload,
+    /// Keep the node's crop (default) or fit it to this camera's size.
+    pub node_crop: NodeCrop,
     /// The crop rendered in `crop` mode: rows, columns of the frame
     /// (the node's `preprocess.crop_*`), before scaling to this size.
     pub crop_rows: (usize, usize),
@@ -91,6 +118,7 @@ impl Default for CameraParams {
             jpeg_quality: 90,
             render: RenderMode::Half,
             payload: CameraPayload::Jpeg,
+            node_crop: NodeCrop::Keep,
             crop_rows: (520, 864),
             crop_cols: (300, 1620),
             forward_m: 1.9,
@@ -137,6 +165,45 @@ impl CameraParams {
 
     pub fn period_ns(&self) -> u64 {
         (1e9 / self.rate_hz).round() as u64
+    }
+
+    /// `crop` (of a `from_w` x `from_h` frame) on this camera's frame: each
+    /// edge scaled and rounded, as [`Self::crop_window`] does. An axis whose
+    /// size then comes within one pixel of the model's input (`out_w` x
+    /// `out_h`) is set to it from its first row or column, so the node's
+    /// resize is a copy (for the EBM-paper crop on a 384x242 camera: rows
+    /// 104..173 become 104..172, the 1.2 % vertical squash the full-size
+    /// resize of 344 rows into 68 makes anyway). `None` if the crop falls
+    /// outside the frame or comes out empty.
+    pub fn fit_crop(
+        &self,
+        crop: CropRect,
+        (from_w, from_h): (usize, usize),
+        (out_w, out_h): (usize, usize),
+    ) -> Option<CropRect> {
+        if from_w == 0 || from_h == 0 {
+            return None;
+        }
+        let sx = self.width_px as f64 / from_w as f64;
+        let sy = self.height_px as f64 / from_h as f64;
+        let f = |v: usize, s: f64| (v as f64 * s).round() as usize;
+        let snap = |lo: usize, hi: usize, out: usize| {
+            if hi.abs_diff(lo).abs_diff(out) <= 1 {
+                (lo, lo + out)
+            } else {
+                (lo, hi)
+            }
+        };
+        let (top, bottom) = snap(f(crop.top, sy), f(crop.bottom, sy), out_h);
+        let (left, right) = snap(f(crop.left, sx), f(crop.right, sx), out_w);
+        let fits =
+            top < bottom && bottom <= self.height_px && left < right && right <= self.width_px;
+        fits.then_some(CropRect {
+            top,
+            bottom,
+            left,
+            right,
+        })
     }
 
     /// The crop window scaled from 1920x1208 to this frame size.
@@ -480,6 +547,62 @@ mod tests {
         let h = turbojpeg::read_header(&a).unwrap();
         assert_eq!((h.width, h.height), (params.width_px, params.height_px));
         assert_eq!(h.subsamp, turbojpeg::Subsamp::Sub2x2);
+    }
+
+    #[test]
+    fn a_fitted_crop_is_the_models_input_on_a_camera_of_its_scale() {
+        let paper = CropRect {
+            top: 520,
+            bottom: 864,
+            left: 300,
+            right: 1620,
+        };
+        let cam = |w, h| CameraParams {
+            width_px: w,
+            height_px: h,
+            ..CameraParams::default()
+        };
+        let fit = |c: &CameraParams, crop| c.fit_crop(crop, (1920, 1208), (264, 68));
+        // a fifth: 104.17..173.09 rounds to 69 rows, snapped to the 68 of the input
+        let small = fit(&cam(384, 242), paper).unwrap();
+        assert_eq!(
+            (small.top, small.bottom, small.left, small.right),
+            (104, 172, 60, 324)
+        );
+        // the full-size camera keeps the crop as it is
+        assert_eq!(fit(&cam(1920, 1208), paper), Some(paper));
+        // half size: 260..432 x 150..810, larger than the input, not snapped
+        let half = fit(&cam(960, 604), paper).unwrap();
+        assert_eq!(
+            (half.top, half.bottom, half.left, half.right),
+            (260, 432, 150, 810)
+        );
+        // two pixels off the input is left alone: 1/5.1 of the width
+        let off = fit(&cam(376, 242), paper).unwrap();
+        assert_eq!((off.left, off.right), (59, 317));
+        // inside the frame the camera renders (crop mode's window)
+        let win = cam(384, 242).crop_window();
+        assert!(win.rows.start <= small.top && small.bottom <= win.rows.end);
+        assert!(win.cols.start <= small.left && small.right <= win.cols.end);
+        // outside the frame, empty, or of a zero-sized frame: none
+        let low = CropRect {
+            top: 1200,
+            bottom: 1208,
+            ..paper
+        };
+        assert!(fit(&cam(384, 242), low).is_some());
+        let past = CropRect {
+            bottom: 1300,
+            ..paper
+        };
+        assert_eq!(fit(&cam(384, 242), past), None);
+        let empty = CropRect {
+            top: 520,
+            bottom: 521,
+            ..paper
+        };
+        assert_eq!(fit(&cam(384, 242), empty), None);
+        assert_eq!(cam(384, 242).fit_crop(paper, (0, 1208), (264, 68)), None);
     }
 
     #[test]

@@ -29,7 +29,9 @@ pub mod track;
 pub mod vehicle;
 pub mod world;
 
-pub use camera::{road_view, CameraParams, CameraPayload, RenderMode, SimCamera};
+pub use camera::{
+    road_view, CameraParams, CameraPayload, CropRect, NodeCrop, RenderMode, SimCamera,
+};
 pub use driver::{DriverParams, SafetyDriver};
 pub use generator::{generate, GeneratorOptions};
 pub use line::Line;
