@@ -3,8 +3,10 @@
 # files mutation testing covers (scripts/safety-code.list), by the core crate's
 # unit tests and the integration tests that drive that code.
 #
-#   scripts/coverage.sh            report per file (and a total)
-#   scripts/coverage.sh --show F   also print file F annotated with counts
+#   scripts/coverage.sh                 report per file (and a total)
+#   scripts/coverage.sh --show F        also print file F annotated with counts
+#   scripts/coverage.sh --fail-under P  exit 1 if any file's line coverage, or
+#                                       the total, is below P percent (CI: 97)
 #
 # -C instrument-coverage on the project's crates only (a copy of the
 # `cargo test` build in target/coverage, scripts/build-own-instrumented.sh),
@@ -16,7 +18,14 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
 
 show=""
-if [[ "${1:-}" == "--show" ]]; then show=${2:?--show needs a file}; fi
+fail_under=""
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --show) show=${2:?--show needs a file}; shift 2 ;;
+    --fail-under) fail_under=${2:?--fail-under needs a percentage}; shift 2 ;;
+    *) echo "coverage.sh: unknown argument $1" >&2; exit 2 ;;
+  esac
+done
 
 mapfile -t files < <(grep -v '^#' "$root/scripts/safety-code.list")
 # the integration tests that drive this code through the node core
@@ -87,7 +96,20 @@ echo
 echo "line coverage ($(basename "$llvmcov"); unit tests of e2e-steer-core + ${itests[*]}):"
 "$llvmcov" report --instr-profile "$out/merged.profdata" "${objects[@]}" \
   --show-region-summary=false --show-branch-summary=false \
-  --show-instantiation-summary=false "${files[@]/#/$root/}"
+  --show-instantiation-summary=false "${files[@]/#/$root/}" | tee "$out/report.txt"
+if [[ -n "$fail_under" ]]; then
+  # rows: file, functions, missed, executed %, lines, missed, cover %
+  below=$(awk -v min="$fail_under" '
+    $NF ~ /%$/ && NF == 7 { c = $NF; sub(/%/, "", c); n++; if (c + 0 < min + 0) print $1 " " $NF }
+    END { if (n != '"$((${#files[@]} + 1))"') print "(expected '"$((${#files[@]} + 1))"' rows, read " n ")" }
+  ' "$out/report.txt")
+  if [[ -n "$below" ]]; then
+    echo "coverage.sh: line coverage below $fail_under %:" >&2
+    echo "$below" >&2
+    exit 1
+  fi
+  echo "coverage.sh: every file and the total at least $fail_under % of lines"
+fi
 if [[ -n "$show" ]]; then
   "$llvmcov" show --instr-profile "$out/merged.profdata" "${objects[@]}" \
     --show-line-counts "$root/$show"

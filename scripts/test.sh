@@ -5,7 +5,8 @@
 # cantools, rosbags), the SocketCAN tests inside a qemu VM with vcan, and
 # the DDS interop tests, the live node end to end (scripts/node-e2e.sh) and
 # a 2-minute soak (scripts/soak.sh) inside a loopback-only network namespace,
-# and a short run of every fuzz target (scripts/fuzz.sh --ci).
+# a short run of every fuzz target (scripts/fuzz.sh --ci), and the line
+# coverage of the safety code with a floor (scripts/coverage.sh).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
@@ -43,6 +44,20 @@ step "short fuzz run: every libFuzzer target 5 s on its seeds (scripts/fuzz.sh -
 # test build above (target/fuzz-ci); the long run is in docs/reliability.md
 scripts/fuzz.sh --ci --seconds 5
 rm -rf "$root/target/fuzz-ci"
+
+step "line coverage of the safety code: every file at least 97 % of its lines (scripts/coverage.sh)"
+# llvm-cov of rustc's own LLVM major version (Debian bookworm: llvm-22 for rustc 1.95)
+llvm_major=$(rustc -vV | sed -nE 's/^LLVM version: ([0-9]+).*/\1/p')
+if ! command -v "llvm-cov-$llvm_major" >/dev/null; then
+  apt-get install -y -q --no-install-recommends "llvm-$llvm_major" >/dev/null 2>&1 ||
+    { apt-get update -q >/dev/null && apt-get install -y -q --no-install-recommends "llvm-$llvm_major" >/dev/null; } || true
+fi
+if command -v "llvm-cov-$llvm_major" >/dev/null; then
+  scripts/coverage.sh --fail-under 97
+else
+  echo "WARNING: llvm-$llvm_major (llvm-cov for rustc's LLVM) could not be installed: coverage step not run" >&2
+fi
+rm -rf "$root/target/coverage"
 
 step "training recordings, smoke scale (tools/train/make_sim_recordings.sh: synth drive -> rosbags -> dataset export)"
 rm -rf "$root/out/ci-sim"

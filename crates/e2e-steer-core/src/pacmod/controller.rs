@@ -1406,6 +1406,187 @@ mod tests {
         }
     }
 
+    /// Every report of the systems in use (`pedals`: accel and brake too),
+    /// `edit` applied to them, fed at `t`.
+    fn feed_edited(ctl: &mut PacmodController, t: u64, pedals: bool, edit: &dyn Fn(&mut Message)) {
+        let c = ctl.codec();
+        let on = SystemStatus {
+            enabled: true,
+            ..Default::default()
+        };
+        let mut msgs = vec![
+            Message::GlobalRpt(GlobalRpt {
+                system_enabled: true,
+                ..Default::default()
+            }),
+            Message::SteeringRpt(SteeringRpt {
+                status: on,
+                ..Default::default()
+            }),
+        ];
+        if pedals {
+            let pedal = PedalRpt {
+                status: on,
+                ..Default::default()
+            };
+            msgs.push(Message::AccelRpt(pedal));
+            msgs.push(Message::BrakeRpt(pedal));
+        }
+        for mut m in msgs {
+            edit(&mut m);
+            ctl.handle_frame(&report(&c, m), t);
+        }
+    }
+
+    fn transitions(ctl: &mut PacmodController) -> Vec<(EngagementState, TransitionCause)> {
+        std::iter::from_fn(|| ctl.poll_event())
+            .filter_map(|e| match e {
+                PacmodEvent::Transition { to, cause, .. } => Some((to, cause)),
+                _ => None,
+            })
+            .collect()
+    }
+
+    /// Engaged with speed control, a fault of either pedal's report or the
+    /// steering report saying disabled ends the engagement, named after
+    /// that report (and only the pedals' faults count while they are in
+    /// use).
+    #[test]
+    fn each_systems_fault_or_disabled_report_ends_the_engagement_with_its_source() {
+        type Edit = fn(&mut Message);
+        let brake_fault: Edit = |m| {
+            if let Message::BrakeRpt(r) = m {
+                r.status.pacmod_fault = true;
+            }
+        };
+        let accel_fault: Edit = |m| {
+            if let Message::AccelRpt(r) = m {
+                r.status.vehicle_fault = true;
+            }
+        };
+        let steering_disabled: Edit = |m| {
+            if let Message::SteeringRpt(r) = m {
+                r.status.enabled = false;
+            }
+        };
+        let cases: [(Edit, EngagementState, TransitionCause); 3] = [
+            (
+                brake_fault,
+                EngagementState::Faulted,
+                TransitionCause::Fault(ReportSource::Brake),
+            ),
+            (
+                accel_fault,
+                EngagementState::Faulted,
+                TransitionCause::Fault(ReportSource::Accel),
+            ),
+            (
+                steering_disabled,
+                EngagementState::Disengaged,
+                TransitionCause::PacmodDisabled(ReportSource::Steering),
+            ),
+        ];
+        for (edit, state, cause) in cases {
+            let mut ctl = PacmodController::new(PacmodParams::default(), 0);
+            let t = engage(&mut ctl, Some((true, true)));
+            assert_eq!(ctl.state(), EngagementState::Engaged);
+            while ctl.poll_event().is_some() {}
+            ctl.set_steering_setpoint(0.0, t);
+            ctl.set_longitudinal(0.0, 0.0, t);
+            feed_edited(&mut ctl, t + MS, true, &edit);
+            assert_eq!(ctl.state(), state, "{cause:?}");
+            assert_eq!(transitions(&mut ctl), [(state, cause)]);
+            // and engage is refused while it lasts (a fault: by its source)
+            if state == EngagementState::Faulted {
+                let Some(EngageRejected::NotDisengaged(_)) = ctl.engage_allowed(t + MS).err()
+                else {
+                    panic!("engage allowed while faulted")
+                };
+            }
+        }
+        // steering alone: a pedal's fault is not the engagement's
+        let mut ctl = PacmodController::new(PacmodParams::default(), 0);
+        let t = engage(&mut ctl, None);
+        ctl.set_steering_setpoint(0.0, t);
+        feed_edited(&mut ctl, t + MS, true, &brake_fault);
+        assert_eq!(ctl.state(), EngagementState::Engaged);
+    }
+
+    /// An override bit the detector saw no edge of (high since before the
+    /// engage): on steering it keeps the engage from completing (engage
+    /// timeout); on a pedal it does not matter until the pedals are in use,
+    /// and then ends the engagement as an active override of that pedal.
+    #[test]
+    fn an_override_without_an_edge_blocks_or_ends_the_engagement() {
+        // the steering override high since before the engage request
+        let steering_override = |m: &mut Message| {
+            if let Message::SteeringRpt(r) = m {
+                r.status.override_active = true;
+            }
+        };
+        let mut ctl = PacmodController::new(PacmodParams::default(), 0);
+        let mut t = MS;
+        feed_edited(&mut ctl, t, false, &steering_override);
+        ctl.set_steering_setpoint(0.0, t);
+        ctl.request_engage(t);
+        assert_eq!(ctl.state(), EngagementState::Engaging);
+        let end = (PacmodParams::default().engage_timeout_ms + 100) * MS;
+        while t < end {
+            t += MS;
+            while ctl.poll_transmit(t).is_some() {}
+            ctl.set_steering_setpoint(0.0, t);
+            feed_edited(&mut ctl, t, false, &steering_override);
+        }
+        let seen = transitions(&mut ctl);
+        assert!(
+            !seen.iter().any(|(s, _)| *s == EngagementState::Engaged),
+            "{seen:?}"
+        );
+        assert_eq!(
+            seen.last(),
+            Some(&(EngagementState::Disengaged, TransitionCause::EngageTimeout))
+        );
+        assert_eq!(ctl.counters().interventions, 0, "no edge, no intervention");
+        // a pedal's override high since before: engaged on steering alone,
+        // then the speed control starts using the pedals
+        for brake in [true, false] {
+            let pedal_override = move |m: &mut Message| match m {
+                Message::BrakeRpt(r) if brake => r.status.override_active = true,
+                Message::AccelRpt(r) if !brake => r.status.override_active = true,
+                _ => {}
+            };
+            let mut ctl = PacmodController::new(PacmodParams::default(), 0);
+            let mut t = MS;
+            feed_edited(&mut ctl, t, true, &pedal_override);
+            ctl.set_steering_setpoint(0.0, t);
+            ctl.request_engage(t);
+            while t < 200 * MS {
+                t += MS;
+                while ctl.poll_transmit(t).is_some() {}
+                ctl.set_steering_setpoint(0.0, t);
+                feed_edited(&mut ctl, t, true, &pedal_override);
+            }
+            assert_eq!(ctl.state(), EngagementState::Engaged, "brake {brake}");
+            while ctl.poll_event().is_some() {}
+            ctl.set_steering_setpoint(0.0, t);
+            ctl.set_longitudinal(0.0, 0.0, t);
+            feed_edited(&mut ctl, t + MS, true, &pedal_override);
+            let source = if brake {
+                ReportSource::Brake
+            } else {
+                ReportSource::Accel
+            };
+            assert_eq!(
+                transitions(&mut ctl),
+                [(
+                    EngagementState::Overridden,
+                    TransitionCause::OverrideActive(source)
+                )],
+                "brake {brake}"
+            );
+        }
+    }
+
     /// Reaching Engaged (from Engaging: both armed) sends nothing at once:
     /// the commands keep their period. Only leaving the armed states
     /// re-sends at once (the disengage).
