@@ -1052,3 +1052,93 @@ fn every_shipped_scenario_prepares_with_the_shipped_params() {
         }
     }
 }
+
+/// `faults: wall_clock_step`: the wall clock the camera and the node share
+/// steps an hour forward, later an hour back. The node runs on the
+/// monotonic clock and the camera's stamps step with the clock, so only a
+/// frame in flight across a step (captured before it, received after) looks
+/// an hour old or an hour ahead: it is never steered on. Every other frame
+/// is as without the steps, the node stays engaged, and each command is
+/// tied to its frame across the steps.
+#[test]
+fn a_wall_clock_step_drops_only_the_frame_in_flight_and_the_node_stays_engaged() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    // a camera transport longer than its period (a frame is always in
+    // flight), and an inference of 60 ms (a frame taken before a step is
+    // often commanded after it)
+    let base = "model: {oracle: {gain: 1.0}}\ntransport: {camera_ms: 40.0}\n\
+                latency: {mode: fixed, preprocess_ms: 4.0, inference_ms: 60.0}\n";
+    let steps_at_s = [20.0, 21.0, 40.0, 41.0, 60.0, 61.0];
+    let faults: String = steps_at_s
+        .iter()
+        .enumerate()
+        .map(|(i, at)| {
+            let step = if i % 2 == 0 { 3600 } else { -3600 };
+            format!("  - {{at_s: {at}, kind: wall_clock_step, step_s: {step}}}\n")
+        })
+        .collect();
+    let plain = scenario(dir.path(), "plain", base);
+    let stepped = scenario(dir.path(), "stepped", &format!("{base}faults:\n{faults}"));
+    let (prep, a) = run(&plain, &dir.path().join("a"));
+    let (_, b) = run(&stepped, &dir.path().join("b"));
+    let steps: Vec<u64> = b
+        .record
+        .events
+        .iter()
+        .filter_map(|e| match e {
+            RunEvent::Fault { t_ns, what, .. } if what.starts_with("wall_clock_step") => {
+                Some(*t_ns)
+            }
+            _ => None,
+        })
+        .collect();
+    assert_eq!(steps.len(), steps_at_s.len(), "{:?}", b.record.events);
+    let in_flight = |f: &HilFrame| steps.iter().any(|&s| f.capture_ns < s && f.recv_ns >= s);
+    let flying: Vec<&HilFrame> = b.frames.iter().filter(|f| in_flight(f)).collect();
+    assert!(
+        flying.len() >= steps.len(),
+        "{} frames in flight",
+        flying.len()
+    );
+    // the frame in flight is never steered on; every other frame is
+    assert!(
+        flying
+            .iter()
+            .all(|f| matches!(f.status, FrameStatus::Stale | FrameStatus::NotNewest)),
+        "{:?}",
+        flying.iter().map(|f| f.status).collect::<Vec<_>>()
+    );
+    assert!(
+        flying.iter().any(|f| f.status == FrameStatus::Stale),
+        "a frame in flight was taken, and refused as stale"
+    );
+    assert!(b
+        .frames
+        .iter()
+        .filter(|f| !in_flight(f))
+        .all(|f| f.status != FrameStatus::Stale));
+    assert!(a.frames.iter().all(|f| f.status != FrameStatus::Stale));
+    // engaged throughout, as without the steps
+    let (ma, mb) = (metrics(&prep, &a.record), metrics(&prep, &b.record));
+    assert_eq!((mb.interventions, mb.disengagements), (0, 0), "{mb:?}");
+    assert_eq!((ma.interventions, ma.disengagements), (0, 0), "{ma:?}");
+    assert!(mb.autonomous_share.unwrap_or(0.0) > 0.95, "{mb:?}");
+    // each command tied to its frame, on either side of a step
+    let tied = |o: &FastOutput| o.record.commands.iter().all(|c| c.frame.is_some());
+    assert!(tied(&a) && tied(&b));
+    assert!(b.record.commands.len() > 1000);
+    let mut across = 0;
+    for c in &b.record.commands {
+        let f = b
+            .frames
+            .iter()
+            .find(|f| Some(f.frame) == c.frame)
+            .expect("its frame");
+        assert_eq!(f.capture_ns, c.capture_ns, "the stamp mapped back");
+        across += usize::from(steps.iter().any(|&s| c.capture_ns < s && c.t_ns >= s));
+    }
+    assert!(
+        across > 0,
+        "no command came after a step for a frame before it"
+    );
+}

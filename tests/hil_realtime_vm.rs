@@ -14,7 +14,9 @@
 //! (the harness sends no intervention: it only counts the node's
 //! `/e2e_steer/interventions` messages) and logged; and the commands must
 //! carry the frames' capture stamps (latency from them to STEERING_CMD on
-//! the bus).
+//! the bus). A step of the VM's wall clock by an hour in the reverse leg
+//! (the clock the node and the camera's stamps share; the harness steps it)
+//! must neither disengage the node nor stop it steering.
 
 use e2e_steer::can::socketcan::iface_is_up;
 use serde_json::Value;
@@ -132,6 +134,55 @@ fn the_node_process_drives_in_real_time_and_detects_the_driver_torque() {
     );
     let log = std::fs::read_to_string(out.join("interventions.jsonl")).unwrap_or_default();
     assert_eq!(log.lines().count(), 1, "the node's intervention log: {log}");
+    // the VM's wall clock stepped an hour forward under the whole node
+    // (camera stamps on the same clock): it stays engaged and steering
+    assert_eq!(timing["wall_clock_steps"], 1, "the wall clock was stepped");
+    let step = events
+        .iter()
+        .find(|e| {
+            e["event"] == "fault"
+                && e["what"]
+                    .as_str()
+                    .is_some_and(|w| w.starts_with("wall_clock_step"))
+        })
+        .and_then(|e| e["t_ns"].as_u64())
+        .expect("the wall clock step came (the node was engaged for 3 s)");
+    let off_after_step: Vec<&Value> = events
+        .iter()
+        .filter(|e| {
+            let t = e["t_ns"].as_u64().unwrap_or(0);
+            let off = e["event"] == "node_disengage"
+                || (e["event"] == "steering_enabled" && e["enabled"] == false);
+            off && t >= step && t < step + 3_000_000_000
+        })
+        .collect();
+    assert!(
+        off_after_step.is_empty(),
+        "disengaged within 3 s of the wall clock step: {off_after_step:?}"
+    );
+    let start = events
+        .iter()
+        .find(|e| e["event"] == "leg_start")
+        .and_then(|e| e["t_ns"].as_u64())
+        .expect("leg start");
+    let step_s = step.saturating_sub(start) as f64 * 1e-9;
+    let frames = std::fs::read_to_string(out.join("frames.csv")).expect("frames.csv");
+    let head: Vec<&str> = frames.lines().next().unwrap_or("").split(',').collect();
+    let col = |n: &str| head.iter().position(|h| *h == n).expect(n);
+    let (t_col, status_col, engaged_col) = (col("t_s"), col("status"), col("engaged"));
+    let steered_after = frames
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|r| {
+            let t = r[t_col].parse::<f64>().unwrap_or(0.0);
+            t > step_s + 1.0 && r[status_col] == "used" && r[engaged_col] == "1"
+        })
+        .count();
+    assert!(
+        steered_after > 0,
+        "no frame steered on, engaged, after the step at {step_s:.1} s"
+    );
     // the commands carry the frames' stamps: latency capture -> STEERING_CMD
     let p50 = total["latency_ms"]["p50"].as_f64().expect("latency p50");
     assert!((1.0..2000.0).contains(&p50), "latency p50 {p50} ms");

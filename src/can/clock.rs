@@ -51,6 +51,25 @@ pub fn realtime_ns() -> u64 {
     clock_ns(libc::CLOCK_REALTIME)
 }
 
+/// Steps `CLOCK_REALTIME` by `step_ns` (as NTP or an operator's `date -s`
+/// would). Needs `CAP_SYS_TIME`: the HIL harness's `wall_clock_step` fault,
+/// run as root (in the project's VM).
+pub fn step_realtime(step_ns: i64) -> std::io::Result<()> {
+    let now = i128::from(realtime_ns());
+    let to = (now + i128::from(step_ns)).max(0);
+    let ts = libc::timespec {
+        tv_sec: (to / 1_000_000_000) as libc::time_t,
+        tv_nsec: (to % 1_000_000_000) as libc::c_long,
+    };
+    // SAFETY: `ts` is a valid timespec; clock_settime only reads it.
+    let rc = unsafe { libc::clock_settime(libc::CLOCK_REALTIME, &ts) };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
 fn clock_ns(id: libc::clockid_t) -> u64 {
     let mut ts = libc::timespec {
         tv_sec: 0,

@@ -27,6 +27,7 @@
 
 use super::frames::{FrameStatus, HilFrame};
 use super::setup::Prepared;
+use super::wall::WallOffsets;
 use crate::can::{CanFrame, Endpoint, TimedFrame};
 use crate::node::{
     CompressedCodec, ControlCore, ControlInput, Estimate, Frame, FrameId, FrameRateGate, FrameSlot,
@@ -115,7 +116,8 @@ impl Source {
 enum Ev {
     ToNode(CanFrame),
     ToWorld(CanFrame),
-    Frame(Capture),
+    /// A camera frame and its stamp (the shared wall clock at capture).
+    Frame(Capture, RosTime),
     Pose(crate::sim::Pose),
     Engage(bool),
     StepDone {
@@ -205,6 +207,8 @@ pub struct FastRun<'p> {
     was_armed: bool,
     compute_clock: Box<dyn FnMut() -> u64 + 'p>,
     stages: StageTimes,
+    /// The simulated wall clock the camera and the node share.
+    wall: WallOffsets,
 }
 
 fn ms_ns(ms: f64) -> u64 {
@@ -268,6 +272,7 @@ impl<'p> FastRun<'p> {
             was_armed: false,
             compute_clock,
             stages: StageTimes::default(),
+            wall: WallOffsets::new(ROS_EPOCH_NS),
         })
     }
 
@@ -380,7 +385,7 @@ impl<'p> FastRun<'p> {
                 self.world.handle_frame(&TimedFrame { t_ns: t, frame }, t);
                 self.drain_world(t)?;
             }
-            Ev::Frame(cap) => self.on_frame(cap, t)?,
+            Ev::Frame(cap, stamp) => self.on_frame(cap, stamp, t)?,
             Ev::Pose(pose) => {
                 self.control.handle_input(
                     ControlInput::Pose {
@@ -420,10 +425,12 @@ impl<'p> FastRun<'p> {
         Ok(())
     }
 
-    fn on_frame(&mut self, cap: Capture, t: u64) -> Result<()> {
+    fn on_frame(&mut self, cap: Capture, stamp: RosTime, t: u64) -> Result<()> {
         let recv = MonoTime::from_ns(t);
-        let stamp = RosTime::from_ns(ROS_EPOCH_NS + cap.t_ns);
-        let age = t.saturating_sub(cap.t_ns);
+        // the age on arrival as the live adapter computes it: the shared
+        // wall clock now minus the stamp (a frame in flight across a clock
+        // step looks that much older or younger)
+        let age = crate::node::arrival_age_ns(stamp, RosTime::from_ns(self.wall.wall_ns(t)));
         let idx = self.frames.len();
         if let Some(prev) = self
             .frames
@@ -622,7 +629,11 @@ impl<'p> FastRun<'p> {
         let tr = self.prep.scenario.transport;
         while let Some(out) = self.world.poll_output() {
             match out {
-                WorldOutput::Capture(c) => self.push(t + ms_ns(tr.camera_ms), Ev::Frame(c)),
+                WorldOutput::Capture(c) => {
+                    let stamp = RosTime::from_ns(self.wall.wall_ns(c.t_ns));
+                    self.push(t + ms_ns(tr.camera_ms), Ev::Frame(c, stamp));
+                }
+                WorldOutput::WallClockStep { step_ns } => self.wall.step(step_ns),
                 WorldOutput::Pose { pose, .. } => self.push(t + ms_ns(tr.pose_ms), Ev::Pose(pose)),
                 WorldOutput::Engage(on) => self.push(t, Ev::Engage(on)),
             }
@@ -662,7 +673,7 @@ impl<'p> FastRun<'p> {
     fn on_output(&mut self, out: NodeOutput, t: u64, frame: Option<usize>) {
         match out {
             NodeOutput::SteeringCommand(c) => {
-                let capture_ns = c.stamp_ns.ns().saturating_sub(ROS_EPOCH_NS);
+                let capture_ns = self.wall.mono_ns(c.stamp_ns.ns(), t);
                 let idx =
                     frame.or_else(|| self.frames.iter().rposition(|f| f.capture_ns == capture_ns));
                 let frame_no = idx.map(|i| self.frames[i].frame);

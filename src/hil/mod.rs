@@ -12,7 +12,8 @@
 //!
 //! [`setup`] reads a scenario, [`outputs`] writes metrics.json, frames.csv,
 //! can_tx.log, outputs.mcap ([`mcap`]), the plots ([`plots`]) and the
-//! summary table; [`compare`] runs several models on one scenario.
+//! summary table; [`compare`] runs several models on one scenario;
+//! [`wall`] maps the camera's wall-clock stamps across clock steps.
 
 pub mod compare;
 pub mod fast;
@@ -24,6 +25,7 @@ pub mod realtime;
 pub mod rt_world;
 pub mod run;
 pub mod setup;
+pub mod wall;
 
 use crate::pacmod::InterventionCause;
 

@@ -24,7 +24,8 @@ use super::frames::{FrameStatus, HilFrame};
 use super::outputs::{write_all, RunInfo, RunOutput};
 use super::rt_world::{Observed, RtWorld};
 use super::setup::{prepare, Prepared};
-use crate::can::clock::{monotonic_ns, realtime_ns, MonotonicClock};
+use super::wall::WallOffsets;
+use crate::can::clock::{monotonic_ns, realtime_ns, step_realtime, MonotonicClock};
 use crate::can::driver::{drive, DriveIo};
 use crate::can::{SocketCanBus, SocketCanConfig};
 use crate::config::{CameraType, DdsDiscovery};
@@ -125,6 +126,16 @@ struct RenderOut {
     errors: u64,
 }
 
+/// The wall clock at monotonic `mono_ns` (the offset in effect now).
+fn wall_ns(w: &Mutex<WallOffsets>, mono_ns: u64) -> u64 {
+    w.lock().map_or(mono_ns, |w| w.wall_ns(mono_ns))
+}
+
+/// A wall-clock stamp back on the monotonic clock ([`WallOffsets::mono_ns`]).
+fn mono_ns(w: &Mutex<WallOffsets>, stamp_ns: u64, now_ns: u64) -> u64 {
+    w.lock().map_or(stamp_ns, |w| w.mono_ns(stamp_ns, now_ns))
+}
+
 fn stamp(ns: u64) -> Header {
     Header {
         stamp: Time::from_ns(ns),
@@ -138,7 +149,7 @@ fn render_thread(
     mut cam: SimCamera,
     tracks: Vec<Track>,
     publisher: RosPublisher<CompressedImage>,
-    ros_offset_ns: u64,
+    wall: Arc<Mutex<WallOffsets>>,
     keep_hz: f64,
 ) -> RenderOut {
     let mut out = RenderOut::default();
@@ -167,7 +178,7 @@ fn render_thread(
             jpeg.to_vec()
         };
         let msg = CompressedImage {
-            header: stamp(cap.t_ns + ros_offset_ns),
+            header: stamp(wall_ns(&wall, cap.t_ns)),
             format: "jpeg".to_string(),
             data,
         };
@@ -344,14 +355,16 @@ pub fn run_realtime(o: &RealtimeOptions, progress: &mut dyn FnMut(f64)) -> Resul
         engage_bool,
     } = dds;
     let ros_offset_ns = realtime_ns().saturating_sub(monotonic_ns());
+    let wall = Arc::new(Mutex::new(WallOffsets::new(ros_offset_ns)));
     let (obs_tx, obs_rx) = tokio::sync::mpsc::channel::<Observed>(4096);
     {
         let tx = obs_tx.clone();
+        let w = Arc::clone(&wall);
         ros.subscribe::<SteeringCommand, _>(
             "/e2e_steer/steering_cmd",
             qos::command(),
             move |m, _| {
-                let capture_ns = m.header.stamp.to_ns().saturating_sub(ros_offset_ns);
+                let capture_ns = mono_ns(&w, m.header.stamp.to_ns(), monotonic_ns());
                 let age_ns = (m.frame_age_s.max(0.0) * 1e9) as u64;
                 let _ = tx.try_send(Observed::Command {
                     recv_ns: monotonic_ns(),
@@ -364,12 +377,13 @@ pub fn run_realtime(o: &RealtimeOptions, progress: &mut dyn FnMut(f64)) -> Resul
             },
         )?;
         let tx = obs_tx.clone();
+        let w = Arc::clone(&wall);
         ros.subscribe::<Intervention, _>(
             "/e2e_steer/interventions",
             qos::events(),
             move |m, _| {
                 let recv = monotonic_ns();
-                let t = m.header.stamp.to_ns().saturating_sub(ros_offset_ns);
+                let t = mono_ns(&w, m.header.stamp.to_ns(), recv);
                 // a stamp on another clock than ours: when it was heard
                 let t_ns = if t > recv || recv - t > 5_000_000_000 {
                     recv
@@ -460,9 +474,10 @@ pub fn run_realtime(o: &RealtimeOptions, progress: &mut dyn FnMut(f64)) -> Resul
     let render = {
         let slot = Arc::clone(&slot);
         let keep = prep.scenario.outputs.mcap_camera_hz;
+        let w = Arc::clone(&wall);
         std::thread::Builder::new()
             .name("hil-render".into())
-            .spawn(move || render_thread(slot, cam, tracks, camera_pub, ros_offset_ns, keep))
+            .spawn(move || render_thread(slot, cam, tracks, camera_pub, w, keep))
             .context("the render thread")?
     };
     let (out_tx, mut out_rx) = tokio::sync::mpsc::channel::<WorldOutput>(4096);
@@ -477,9 +492,11 @@ pub fn run_realtime(o: &RealtimeOptions, progress: &mut dyn FnMut(f64)) -> Resul
         let slot = Arc::clone(&slot);
         let token = token.clone();
         let ps = Arc::clone(&progress_state);
+        let w = Arc::clone(&wall);
         rt.spawn(async move {
             let mut errors = 0u64;
             let mut engages = 0u64;
+            let mut step_errors = Vec::new();
             while let Some(o) = out_rx.recv().await {
                 match o {
                     WorldOutput::Capture(c) => {
@@ -494,10 +511,26 @@ pub fn run_realtime(o: &RealtimeOptions, progress: &mut dyn FnMut(f64)) -> Resul
                     }
                     WorldOutput::Pose { t_ns, pose } => {
                         if pose_pub
-                            .publish(pose_msg(t_ns + ros_offset_ns, &pose))
+                            .publish(pose_msg(wall_ns(&w, t_ns), &pose))
                             .is_err()
                         {
                             errors += 1;
+                        }
+                    }
+                    WorldOutput::WallClockStep { step_ns } => {
+                        // the computer's wall clock, which the node reads too
+                        match step_realtime(step_ns) {
+                            Ok(()) => {
+                                let offset = realtime_ns().saturating_sub(monotonic_ns());
+                                if let Ok(mut w) = w.lock() {
+                                    w.record(offset);
+                                }
+                                tracing::info!(step_ns, "hil: stepped the wall clock");
+                            }
+                            Err(e) => {
+                                tracing::error!("hil: stepping the wall clock failed: {e}");
+                                step_errors.push(e.to_string());
+                            }
                         }
                     }
                     WorldOutput::Engage(on) => {
@@ -518,7 +551,14 @@ pub fn run_realtime(o: &RealtimeOptions, progress: &mut dyn FnMut(f64)) -> Resul
                     }
                 }
             }
-            (errors, engages, pose_pub, engage_req, engage_bool)
+            (
+                errors,
+                engages,
+                step_errors,
+                pose_pub,
+                engage_req,
+                engage_bool,
+            )
         })
     };
     let limit_ns = t_start + (prep.max_duration_s() * 1e9) as u64;
@@ -564,7 +604,7 @@ pub fn run_realtime(o: &RealtimeOptions, progress: &mut dyn FnMut(f64)) -> Resul
     let rendered = render
         .join()
         .map_err(|_| anyhow::anyhow!("the render thread panicked"))?;
-    let (pub_errors, engages, pose_pub, engage_req, engage_bool) =
+    let (pub_errors, engages, step_errors, pose_pub, engage_req, engage_bool) =
         rt.block_on(dispatcher).context("the dispatcher task")?;
     // the operator disengages at the end; late messages still arrive
     let _ = engage_bool.publish(Bool { data: false });
@@ -622,6 +662,8 @@ pub fn run_realtime(o: &RealtimeOptions, progress: &mut dyn FnMut(f64)) -> Resul
         "render_ms_p50": percentile(&mut render_ms, 0.5),
         "render_ms_p99": percentile(&mut render_ms, 0.99),
         "publish_errors": pub_errors,
+        "wall_clock_steps": wall.lock().map_or(0, |w| w.steps()),
+        "wall_clock_step_errors": step_errors,
         "engage_requests": engages,
         "node_frames_on_bus": can_tx.len(),
         "steering_cmd_frames": steering_cmds,
@@ -653,6 +695,13 @@ pub fn run_realtime(o: &RealtimeOptions, progress: &mut dyn FnMut(f64)) -> Resul
         timing: timing.clone(),
     };
     let scores = write_all(&prep, &ro, &out)?;
+    if let Some(e) = step_errors.first() {
+        bail!(
+            "the scenario's wall_clock_step could not step the wall clock ({e}): it needs \
+             CAP_SYS_TIME (root; the project's VM runs the harness as root); outputs in {}",
+            out.display()
+        );
+    }
     if node_died {
         bail!(
             "the node exited during the run (outputs in {}); node.log:\n{}",

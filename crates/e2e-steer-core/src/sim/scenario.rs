@@ -11,7 +11,7 @@ use super::generator::GeneratorOptions;
 use super::oracle::OracleParams;
 use super::score::ScoreParams;
 use super::track::{Direction, RoadStyle};
-use super::world::{FaultEvent, Protocol, VistaParams};
+use super::world::{FaultEvent, FaultKind, Protocol, VistaParams};
 use serde::{Deserialize, Serialize};
 
 /// The track: a generated road (`generator:`) or an expert trajectory
@@ -250,6 +250,13 @@ impl Scenario {
                     return Err(format!("`faults`: after_engaged_s {h} must be >= 0"));
                 }
             }
+            if let FaultKind::WallClockStep { step_s } = f.kind {
+                if !(step_s.is_finite() && step_s != 0.0 && step_s.abs() <= 86_400.0) {
+                    return Err(format!(
+                        "`faults`: wall_clock_step step_s {step_s} must be non-zero, within +-86400"
+                    ));
+                }
+            }
         }
         let d = &self.driver;
         if !(d.takeover_offset_m > 0.0 && d.reengage_delay_s >= 0.0 && d.reaction_s >= 0.0) {
@@ -310,5 +317,18 @@ mod tests {
         let e =
             yaml("{at_s: 6, after_engaged_s: -1, kind: camera_stall, duration_s: 1}").unwrap_err();
         assert!(e.contains("after_engaged_s"), "{e}");
+        let s = yaml("{at_s: 6, kind: wall_clock_step, step_s: -3600}").unwrap();
+        assert_eq!(
+            s.faults[0].kind,
+            FaultKind::WallClockStep { step_s: -3600.0 }
+        );
+        assert_eq!(s.faults[0].kind.duration_s(), None);
+        for bad in ["0", "90000", ".nan"] {
+            let e = yaml(&format!(
+                "{{at_s: 6, kind: wall_clock_step, step_s: {bad}}}"
+            ))
+            .unwrap_err();
+            assert!(e.contains("step_s"), "{bad}: {e}");
+        }
     }
 }

@@ -113,6 +113,12 @@ pub enum FaultKind {
     PacmodFault { fault: SimFault, duration_s: f64 },
     /// Driver torque `raw` for `duration_s` (on top of the driver model's).
     DriverTorque { raw: f64, duration_s: f64 },
+    /// The wall clock of the computer the node and the camera driver share
+    /// steps by `step_s` (an NTP or PTP step, an operator's `date -s`): the
+    /// world says so ([`WorldOutput::WallClockStep`]) and the harness steps
+    /// it, the real one in real time, the simulated one in `--fast`. The
+    /// node runs on the monotonic clock; the camera's stamps step with it.
+    WallClockStep { step_s: f64 },
 }
 
 impl FaultKind {
@@ -123,7 +129,7 @@ impl FaultKind {
             | Self::CanLoss { duration_s }
             | Self::PacmodFault { duration_s, .. }
             | Self::DriverTorque { duration_s, .. } => Some(duration_s),
-            Self::CorruptFrames { .. } => None,
+            Self::CorruptFrames { .. } | Self::WallClockStep { .. } => None,
         }
     }
 }
@@ -202,6 +208,11 @@ pub enum WorldOutput {
     },
     /// The operator's engage (`true`) / disengage request.
     Engage(bool),
+    /// The shared wall clock steps by `step_ns` now (`faults:
+    /// wall_clock_step`).
+    WallClockStep {
+        step_ns: i64,
+    },
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -720,6 +731,7 @@ impl HilWorld {
             FaultKind::CanLoss { .. } => "can_loss".to_string(),
             FaultKind::PacmodFault { fault, .. } => format!("pacmod_fault {fault:?}"),
             FaultKind::DriverTorque { raw, .. } => format!("driver_torque {raw}"),
+            FaultKind::WallClockStep { step_s } => format!("wall_clock_step {step_s:+} s"),
         };
         self.record.events.push(RunEvent::Fault {
             t_ns: now,
@@ -748,6 +760,11 @@ impl HilWorld {
             FaultKind::DriverTorque { .. } => {
                 self.scripted_torque = (0.0, 0);
                 self.apply_torque(now);
+            }
+            FaultKind::WallClockStep { step_s } => {
+                self.outputs.push_back(WorldOutput::WallClockStep {
+                    step_ns: (step_s * 1e9).round() as i64,
+                });
             }
             _ => {}
         }
