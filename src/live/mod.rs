@@ -133,6 +133,9 @@ pub struct RunReport {
     pub control_deadlines: u64,
     pub control_late_max_ms: f64,
     pub control_late_over_5ms: u64,
+    /// Steps of the wall clock back by more than a second (the camera's
+    /// best-effort subscription then goes quiet: `outputs::WallClockWatch`).
+    pub wall_clock_steps_back: u64,
 }
 
 /// The camera frames of a run: every message the camera callback got is
@@ -474,6 +477,7 @@ impl Started {
             control_deadlines: report.run.deadlines,
             control_late_max_ms: report.run.deadline_late_max_ns as f64 * 1e-6,
             control_late_over_5ms: report.run.deadlines_late_over_5ms,
+            wall_clock_steps_back: out_report.wall_clock_steps_back,
         }
     }
 }
@@ -660,6 +664,7 @@ mod tests {
             control_deadlines: 10,
             control_late_max_ms: 8.5,
             control_late_over_5ms: 1,
+            wall_clock_steps_back: 0,
         })
         .unwrap();
         assert_eq!(v["camera"]["dropped_stale"], 8);

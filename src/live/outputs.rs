@@ -33,6 +33,39 @@ pub struct OutputReport {
     pub interventions: u64,
     pub diagnostics: u64,
     pub log_errors: u64,
+    /// Steps of the wall clock back by more than [`WALL_STEP_BACK_NS`].
+    pub wall_clock_steps_back: u64,
+}
+
+/// How far back the wall clock must step, against the monotonic one, to be
+/// reported.
+pub const WALL_STEP_BACK_NS: u64 = 1_000_000_000;
+
+/// Watches the wall clock against the monotonic one (sampled at 1 Hz, with
+/// the diagnostics). The node runs on the monotonic clock, but the DDS
+/// library does not: RustDDS 0.15 keys a BEST_EFFORT reader's samples by
+/// their reception time on the wall clock and reads only those after the
+/// latest it has read, so after a step back every best-effort subscription
+/// (the camera, the pose) receives nothing until the wall clock is past
+/// where it was (docs/reliability.md, 2c). The node then disengages on its
+/// camera timeout and refuses to engage; only a restart recovers sooner.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct WallClockWatch {
+    /// wall - monotonic at the last sample.
+    last_offset_ns: Option<u64>,
+}
+
+impl WallClockWatch {
+    /// The offset (wall - monotonic) now; how far it stepped back since the
+    /// last sample, if more than [`WALL_STEP_BACK_NS`].
+    pub fn sample(&mut self, offset_ns: u64) -> Option<u64> {
+        let back = self
+            .last_offset_ns
+            .map(|last| last.saturating_sub(offset_ns))
+            .filter(|&b| b > WALL_STEP_BACK_NS);
+        self.last_offset_ns = Some(offset_ns);
+        back
+    }
 }
 
 /// Node clock (monotonic) -> ROS time (wall clock).
@@ -172,6 +205,7 @@ pub fn diagnostics_msg(d: &Diagnostics) -> DiagnosticArray {
 pub fn run(mut rx: mpsc::Receiver<NodeOutput>, mut sinks: OutputSinks) -> OutputReport {
     let mut r = OutputReport::default();
     let mut seq = 0u64;
+    let mut wall = WallClockWatch::default();
     while let Some(out) = rx.blocking_recv() {
         match out {
             NodeOutput::SteeringCommand(c) => {
@@ -218,8 +252,43 @@ pub fn run(mut rx: mpsc::Receiver<NodeOutput>, mut sinks: OutputSinks) -> Output
                 r.diagnostics += 1;
                 let _ = sinks.diagnostics.publish(diagnostics_msg(&d));
                 let _ = sinks.notifier.watchdog();
+                if let Some(back_ns) = wall.sample(wall_clock_ns().saturating_sub(monotonic_ns())) {
+                    r.wall_clock_steps_back += 1;
+                    tracing::error!(
+                        back_s = back_ns as f64 * 1e-9,
+                        "the wall clock stepped back: the DDS library's best-effort \
+                         subscriptions (camera, pose) receive nothing until it is past \
+                         its previous reading (RustDDS 0.15); the node disengages on the \
+                         camera timeout; restart it to recover (docs/reliability.md)"
+                    );
+                }
             }
         }
     }
     r
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const S: u64 = 1_000_000_000;
+
+    #[test]
+    fn a_wall_clock_step_back_is_reported_once_and_forward_or_drift_is_not() {
+        let mut w = WallClockWatch::default();
+        let base = 1_700_000_000 * S;
+        assert_eq!(w.sample(base), None, "the first sample");
+        // drift and a step forward: nothing
+        assert_eq!(w.sample(base + S / 1000), None);
+        assert_eq!(w.sample(base + 3600 * S), None);
+        // back by less than the threshold (an NTP slew, a small correction)
+        assert_eq!(w.sample(base + 3600 * S - S / 2), None);
+        // an hour back: reported once, by how much
+        let back = w.sample(base - S / 2);
+        assert_eq!(back, Some(3600 * S));
+        assert_eq!(w.sample(base - S / 2 + S), None, "then on as before");
+        // exactly the threshold is not a step
+        assert_eq!(w.sample(base - S / 2), None);
+    }
 }
