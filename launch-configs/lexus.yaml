@@ -71,3 +71,6 @@ e2e_steer:
       # -1: off. 0 (idle CPUs poll) or the C1 exit latency keeps the node's CPUs out of
       # deep idle states; needs access to /dev/cpu_dma_latency (systemd/README.md)
       cpu_dma_latency_us: -1
+      # stop (exit 1, for systemd to restart) if the wall clock steps back: the
+      # DDS library's best-effort subscriptions go quiet then (systemd/README.md)
+      exit_on_wall_clock_step_back: true

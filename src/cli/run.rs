@@ -42,5 +42,14 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     };
     let report = run_live(&params, &opts).context("e2e_steer failed to start")?;
     println!("{}", serde_json::to_string(&report)?);
+    if report.wall_clock_steps_back > 0 && params.io.exit_on_wall_clock_step_back {
+        // a failure exit: systemd's Restart=on-failure starts a new process,
+        // whose DDS subscriptions receive again
+        anyhow::bail!(
+            "stopped: the wall clock stepped back, which silences the DDS library's \
+             best-effort subscriptions (the camera's) in this process; restart the node \
+             (systemd does; io.exit_on_wall_clock_step_back, systemd/README.md)"
+        );
+    }
     Ok(())
 }

@@ -288,6 +288,9 @@ struct Started {
     tap: Option<JoinHandle<()>>,
     crop: Option<JoinHandle<()>>,
     _cpu_latency: Option<cpu_latency::CpuLatencyRequest>,
+    /// The output thread's request to stop: the wall clock stepped back
+    /// (`io.exit_on_wall_clock_step_back`).
+    step_back: Arc<tokio::sync::Notify>,
 }
 
 impl Started {
@@ -333,6 +336,7 @@ impl Started {
         let (ctrl_tx, ctrl_rx) = mpsc::channel::<ControlInput>(256);
         let (out_tx, out_rx) = mpsc::channel::<NodeOutput>(256);
         let shared = Arc::new(SharedSlot::default());
+        let step_back = Arc::new(tokio::sync::Notify::new());
         let rejects = Arc::new(CameraRejects::with_limit(
             params.node.max_camera_message_bytes(),
         ));
@@ -353,6 +357,9 @@ impl Started {
             diagnostics: ros.publisher::<DiagnosticArray>("/diagnostics", qos::diagnostics())?,
             log: built.log,
             notifier: SdNotifier::from_env().map_err(LiveError::Runtime)?,
+            stop_on_step_back: io
+                .exit_on_wall_clock_step_back
+                .then(|| Arc::clone(&step_back)),
         };
         let tap = match tap_rx {
             Some(rx) => {
@@ -403,6 +410,7 @@ impl Started {
             tap,
             crop,
             _cpu_latency: built.cpu_latency,
+            step_back,
         };
         let io = LoopIo {
             inputs: ctrl_rx,
@@ -420,8 +428,16 @@ impl Started {
             let _ = SdNotifier::from_env().and_then(|n| n.stopping());
         };
         let (core, bus) = (&mut self.core, &mut self.bus);
+        let step_back = Arc::clone(&self.step_back);
         self.rt.block_on(async {
-            let stop = stop_signal(duration);
+            let stop = async move {
+                tokio::select! {
+                    _ = stop_signal(duration) => {}
+                    _ = step_back.notified() => {
+                        tracing::error!("stopping: the wall clock stepped back (io.exit_on_wall_clock_step_back)");
+                    }
+                }
+            };
             match bus {
                 Bus::Socket(b) => {
                     control_loop(b, core, &clock, inputs, outputs, stop, stopping).await

@@ -15,6 +15,7 @@ use crate::pacmod::{InterventionCause, InterventionRecord, PacmodEvent};
 use crate::ros::systemd::SdNotifier;
 use crate::ros::{wall_clock_ns, RosPublisher};
 use crate::time::RosTime;
+use std::sync::Arc;
 use tokio::sync::mpsc;
 
 /// Publishers and sinks of the output thread.
@@ -24,6 +25,9 @@ pub struct OutputSinks {
     pub diagnostics: RosPublisher<DiagnosticArray>,
     pub log: InterventionLog,
     pub notifier: SdNotifier,
+    /// Told when the wall clock steps back and the node is to stop
+    /// (`io.exit_on_wall_clock_step_back`); `None`: keep running.
+    pub stop_on_step_back: Option<Arc<tokio::sync::Notify>>,
 }
 
 /// Counters returned when the output thread ends.
@@ -48,7 +52,9 @@ pub const WALL_STEP_BACK_NS: u64 = 1_000_000_000;
 /// latest it has read, so after a step back every best-effort subscription
 /// (the camera, the pose) receives nothing until the wall clock is past
 /// where it was (docs/reliability.md, 2c). The node then disengages on its
-/// camera timeout and refuses to engage; only a restart recovers sooner.
+/// camera timeout and refuses to engage; only a new process (a new DDS
+/// participant) recovers sooner, so by default the node stops then
+/// (`io.exit_on_wall_clock_step_back`) and systemd restarts it.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct WallClockWatch {
     /// wall - monotonic at the last sample.
@@ -254,13 +260,25 @@ pub fn run(mut rx: mpsc::Receiver<NodeOutput>, mut sinks: OutputSinks) -> Output
                 let _ = sinks.notifier.watchdog();
                 if let Some(back_ns) = wall.sample(wall_clock_ns().saturating_sub(monotonic_ns())) {
                     r.wall_clock_steps_back += 1;
-                    tracing::error!(
-                        back_s = back_ns as f64 * 1e-9,
-                        "the wall clock stepped back: the DDS library's best-effort \
-                         subscriptions (camera, pose) receive nothing until it is past \
-                         its previous reading (RustDDS 0.15); the node disengages on the \
-                         camera timeout; restart it to recover (docs/reliability.md)"
-                    );
+                    let back_s = back_ns as f64 * 1e-9;
+                    if let Some(n) = &sinks.stop_on_step_back {
+                        n.notify_one();
+                        tracing::error!(
+                            back_s,
+                            "the wall clock stepped back: the DDS library's best-effort \
+                             subscriptions (camera, pose) receive nothing until it is past \
+                             its previous reading (RustDDS 0.15); stopping for a restart \
+                             (io.exit_on_wall_clock_step_back; docs/reliability.md)"
+                        );
+                    } else {
+                        tracing::error!(
+                            back_s,
+                            "the wall clock stepped back: the DDS library's best-effort \
+                             subscriptions (camera, pose) receive nothing until it is past \
+                             its previous reading (RustDDS 0.15); the node disengages on its \
+                             camera timeout; restart it to recover (docs/reliability.md)"
+                        );
+                    }
                 }
             }
         }

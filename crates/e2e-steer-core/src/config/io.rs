@@ -65,6 +65,12 @@ pub struct IoParams {
     /// runs (`/dev/cpu_dma_latency`; 0: idle CPUs poll, never sleep); -1:
     /// leave the system's idle states alone.
     pub cpu_dma_latency_us: i64,
+    /// `run` stops (disengaged, exit status 1) when the wall clock steps
+    /// back by more than a second: the DDS library's best-effort
+    /// subscriptions (the camera's) then receive nothing until the clock is
+    /// past its old reading, and a new process recovers at once (systemd
+    /// restarts it). `false`: keep running, blind, and log it.
+    pub exit_on_wall_clock_step_back: bool,
 }
 
 impl Default for IoParams {
@@ -87,6 +93,7 @@ impl Default for IoParams {
             publish_cropped_image: false,
             cropped_image_topic: "/e2e_steer/cropped_image".into(),
             cpu_dma_latency_us: -1,
+            exit_on_wall_clock_step_back: true,
         }
     }
 }
