@@ -16,7 +16,8 @@
 //! carry the frames' capture stamps (latency from them to STEERING_CMD on
 //! the bus). A step of the VM's wall clock by an hour in the reverse leg
 //! (the clock the node and the camera's stamps share; the harness steps it)
-//! must neither disengage the node nor stop it steering.
+//! must neither disengage the node nor stop it steering; one an hour back
+//! must make it stop for a restart (the second test).
 
 use e2e_steer::can::socketcan::iface_is_up;
 use serde_json::Value;
@@ -196,4 +197,77 @@ fn the_node_process_drives_in_real_time_and_detects_the_driver_torque() {
     ] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
+}
+
+/// The VM's wall clock an hour back under the whole node, once it has
+/// steered for 2 s (`tests/data/hil/realtime-clock-back.yaml`): the node's
+/// best-effort camera subscription would receive nothing again in this
+/// process, so it must see the step and stop for a restart
+/// (`io.exit_on_wall_clock_step_back`): disengaged (ENABLE=0, the PACMod
+/// reports steering disabled) within 2 s of the step, its run report
+/// printed with the step counted, exit status 1.
+#[test]
+#[ignore = "needs vcan, DDS on loopback and root: scripts/vm-tests.sh runs it in a qemu VM"]
+fn a_step_back_of_the_wall_clock_stops_the_node_for_a_restart() {
+    assert!(
+        std::env::var_os("E2E_STEER_IN_VCAN_VM").is_some(),
+        "run through scripts/vm-tests.sh"
+    );
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("out");
+    let run = Command::new(bin())
+        .args(["hil", "--scenario"])
+        .arg(repo().join("tests/data/hil/realtime-clock-back.yaml"))
+        .args(["--can", "vcan0", "--quiet", "--out"])
+        .arg(&out)
+        .arg("--node-bin")
+        .arg(bin())
+        .env("E2E_STEER_LOG", "info,rustdds=error,ros2_client=error")
+        .output()
+        .expect("start e2e-steer hil");
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    let node_log = std::fs::read_to_string(out.join("node.log")).unwrap_or_default();
+    for l in node_log
+        .lines()
+        .filter(|l| l.contains("engagement transition") || l.contains("ERROR"))
+    {
+        println!("node.log: {l}");
+    }
+    // the harness reports the node's exit
+    assert!(!run.status.success(), "the run went on: {stderr}");
+    assert!(
+        stderr.contains("the node exited during the run"),
+        "{stderr}\nnode.log:\n{node_log}"
+    );
+    assert!(
+        node_log.contains("stopping: the wall clock stepped back"),
+        "{node_log}"
+    );
+    assert!(node_log.contains("Requested(Shutdown)"), "{node_log}");
+    let report = json(&out.join("node-report.json"));
+    assert_eq!(report["wall_clock_steps_back"], 1, "{report:#}");
+    let timing = json(&out.join("timing.json"));
+    assert_eq!(timing["node_exit_code"], 1, "{timing:#}");
+    // disengaged on the bus within 2 s of the step
+    let events = json(&out.join("events.json"));
+    let events = events.as_array().expect("events");
+    let step = events
+        .iter()
+        .find(|e| {
+            e["event"] == "fault"
+                && e["what"]
+                    .as_str()
+                    .is_some_and(|w| w.starts_with("wall_clock_step"))
+        })
+        .and_then(|e| e["t_ns"].as_u64())
+        .expect("the step came (the node was engaged for 2 s)");
+    let off = events
+        .iter()
+        .filter(|e| e["event"] == "steering_enabled" && e["enabled"] == false)
+        .filter_map(|e| e["t_ns"].as_u64())
+        .find(|&t| t >= step)
+        .expect("steering disabled after the step");
+    let after_ms = (off - step) as f64 * 1e-6;
+    println!("steering disabled {after_ms:.0} ms after the wall clock stepped back");
+    assert!(after_ms < 2000.0, "{after_ms} ms");
 }
