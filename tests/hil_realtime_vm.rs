@@ -38,6 +38,35 @@ fn json(path: &std::path::Path) -> Value {
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
+/// `e2e-steer hil --scenario tests/data/hil/<scenario> --can vcan0` with
+/// this binary as the node, outputs in `out`.
+fn run_hil(scenario: &str, out: &std::path::Path) -> std::process::Output {
+    Command::new(bin())
+        .args(["hil", "--scenario"])
+        .arg(repo().join("tests/data/hil").join(scenario))
+        .args(["--can", "vcan0", "--quiet", "--out"])
+        .arg(out)
+        .arg("--node-bin")
+        .arg(bin())
+        .env("E2E_STEER_LOG", "info,rustdds=error,ros2_client=error")
+        .output()
+        .expect("start e2e-steer hil")
+}
+
+/// When the run's `wall_clock_step` faults started (harness clock, ns).
+fn clock_steps(events: &[Value]) -> Vec<u64> {
+    events
+        .iter()
+        .filter(|e| {
+            e["event"] == "fault"
+                && e["what"]
+                    .as_str()
+                    .is_some_and(|w| w.starts_with("wall_clock_step"))
+        })
+        .filter_map(|e| e["t_ns"].as_u64())
+        .collect()
+}
+
 #[test]
 #[ignore = "needs vcan and DDS on loopback: scripts/vm-tests.sh runs it in a qemu VM"]
 fn the_node_process_drives_in_real_time_and_detects_the_driver_torque() {
@@ -49,16 +78,7 @@ fn the_node_process_drives_in_real_time_and_detects_the_driver_torque() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("out");
     let t0 = std::time::Instant::now();
-    let run = Command::new(bin())
-        .args(["hil", "--scenario"])
-        .arg(repo().join("tests/data/hil/realtime.yaml"))
-        .args(["--can", "vcan0", "--quiet", "--out"])
-        .arg(&out)
-        .arg("--node-bin")
-        .arg(bin())
-        .env("E2E_STEER_LOG", "info,rustdds=error,ros2_client=error")
-        .output()
-        .expect("start e2e-steer hil");
+    let run = run_hil("realtime.yaml", &out);
     let stdout = String::from_utf8_lossy(&run.stdout);
     let stderr = String::from_utf8_lossy(&run.stderr);
     let node_log = std::fs::read_to_string(out.join("node.log")).unwrap_or_default();
@@ -138,15 +158,8 @@ fn the_node_process_drives_in_real_time_and_detects_the_driver_torque() {
     // the VM's wall clock stepped an hour forward under the whole node
     // (camera stamps on the same clock): it stays engaged and steering
     assert_eq!(timing["wall_clock_steps"], 1, "the wall clock was stepped");
-    let step = events
-        .iter()
-        .find(|e| {
-            e["event"] == "fault"
-                && e["what"]
-                    .as_str()
-                    .is_some_and(|w| w.starts_with("wall_clock_step"))
-        })
-        .and_then(|e| e["t_ns"].as_u64())
+    let step = *clock_steps(events)
+        .first()
         .expect("the wall clock step came (the node was engaged for 3 s)");
     let off_after_step: Vec<&Value> = events
         .iter()
@@ -215,16 +228,7 @@ fn a_step_back_of_the_wall_clock_stops_the_node_for_a_restart() {
     );
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("out");
-    let run = Command::new(bin())
-        .args(["hil", "--scenario"])
-        .arg(repo().join("tests/data/hil/realtime-clock-back.yaml"))
-        .args(["--can", "vcan0", "--quiet", "--out"])
-        .arg(&out)
-        .arg("--node-bin")
-        .arg(bin())
-        .env("E2E_STEER_LOG", "info,rustdds=error,ros2_client=error")
-        .output()
-        .expect("start e2e-steer hil");
+    let run = run_hil("realtime-clock-back.yaml", &out);
     let stderr = String::from_utf8_lossy(&run.stderr);
     let node_log = std::fs::read_to_string(out.join("node.log")).unwrap_or_default();
     for l in node_log
@@ -251,15 +255,8 @@ fn a_step_back_of_the_wall_clock_stops_the_node_for_a_restart() {
     // disengaged on the bus within 2 s of the step
     let events = json(&out.join("events.json"));
     let events = events.as_array().expect("events");
-    let step = events
-        .iter()
-        .find(|e| {
-            e["event"] == "fault"
-                && e["what"]
-                    .as_str()
-                    .is_some_and(|w| w.starts_with("wall_clock_step"))
-        })
-        .and_then(|e| e["t_ns"].as_u64())
+    let step = *clock_steps(events)
+        .first()
         .expect("the step came (the node was engaged for 2 s)");
     let off = events
         .iter()
