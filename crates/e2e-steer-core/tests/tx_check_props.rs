@@ -320,7 +320,10 @@ proptest! {
                 "{engaged} of {CORE_CASES} cases engaged, {} ENABLE=1 frames checked",
                 ENABLED_FRAMES.load(Ordering::Relaxed)
             );
-            prop_assert!(engaged >= CORE_CASES / 4, "only {} cases engaged", engaged);
+            // a check of the generator (the property must see engaged
+            // cases), not of the node: 15-25 of 48 engage (30 runs); CI
+            // once saw 10, below the quarter this asked for
+            prop_assert!(engaged >= CORE_CASES / 8, "only {} cases engaged", engaged);
         }
     }
 }
