@@ -34,7 +34,7 @@ use e2e_steer::sim::record::RunEvent;
 use e2e_steer::sim::score::{score, Metrics};
 use e2e_steer::sim::RunRecord;
 use e2e_steer::sim::{
-    CameraParams, CameraPayload, CropRect, Direction, NodeCrop, Pose, RenderMode, SimCamera,
+    CameraParams, CameraPayload, Direction, NodeCrop, Pose, RenderMode, SimCamera,
 };
 use std::path::{Path, PathBuf};
 
@@ -873,28 +873,17 @@ fn a_model_size_camera_steers_the_trained_model_as_the_full_camera_does() {
         ..full.clone()
     };
     let paper = PreprocessParams::default();
-    let c = small
-        .fit_crop(
-            CropRect {
-                top: paper.crop_top,
-                bottom: paper.crop_bottom,
-                left: paper.crop_left,
-                right: paper.crop_right,
-            },
-            (paper.frame_width, paper.frame_height),
-            (paper.output_width, paper.output_height),
-        )
-        .expect("fits");
-    assert_eq!((c.right - c.left, c.bottom - c.top), (264, 68));
-    let small_pre = PreprocessParams {
-        frame_width: 384,
-        frame_height: 242,
-        crop_top: c.top,
-        crop_bottom: c.bottom,
-        crop_left: c.left,
-        crop_right: c.right,
-        ..PreprocessParams::default()
-    };
+    // the harness's own fit (camera.node_crop: fit)
+    let mut small_pre = paper.clone();
+    e2e_steer::hil::setup::fit_node_crop(&small, &mut small_pre).expect("fits");
+    assert_eq!(
+        (
+            small_pre.frame_width,
+            small_pre.crop_right - small_pre.crop_left,
+            small_pre.crop_bottom - small_pre.crop_top
+        ),
+        (384, 264, 68)
+    );
     let params = Params::from_file(&repo().join("launch-configs/trained/regression.yaml"))
         .expect("trained params");
     let mut model = SteeringModel::load(&params.model).expect("trained regression model");

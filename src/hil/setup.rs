@@ -172,7 +172,7 @@ pub fn prepare(
 
 /// `camera.node_crop: fit`: the node's crop mapped onto the camera's frame
 /// ([`CameraParams::fit_crop`]), and the camera's frame size.
-fn fit_node_crop(cam: &CameraParams, pre: &mut PreprocessParams) -> Result<()> {
+pub fn fit_node_crop(cam: &CameraParams, pre: &mut PreprocessParams) -> Result<()> {
     let crop = CropRect {
         top: pre.crop_top,
         bottom: pre.crop_bottom,
